@@ -1,0 +1,41 @@
+# touchsdf-ros: the two commands users need are `make demo` and `make test`; both set up what is
+# missing first (venv, pinned pip packages, CMake path fix, colcon build), idempotently.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+RUN := source env.sh &&
+PYTEST_ARGS ?=
+OUT ?= out
+
+.PHONY: help setup build test test-fast lint demo bench clean distclean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*##' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
+
+setup:  ## create .venv, install requirements.txt, fix the wheels' CMake paths, colcon build (idempotent)
+	@bash tools/setup.sh
+
+build: setup  ## alias of setup (colcon build is part of it)
+
+test: setup  ## run the whole test suite (unit + integration over DDS); about 10 minutes on 2 cores
+	@$(RUN) python -m pytest $(PYTEST_ARGS)
+
+test-fast: setup  ## unit tests only (no node processes)
+	@$(RUN) python -m pytest -m "not integration" $(PYTEST_ARGS)
+
+lint: setup  ## ruff over the whole tree
+	@$(RUN) ruff check src tests benchmarks tools
+
+demo: setup  ## the main job: the graph over DDS on an unseen object, 20 touches, results in $(OUT)/
+	@$(RUN) ros2_run() { "install/$$1/lib/$$1/$$2" "$${@:3}"; }; \
+	  if [ -x install/touchsdf_bringup/lib/touchsdf_bringup/demo ]; then \
+	    ros2_run touchsdf_bringup demo --output $(OUT); \
+	  else echo "make demo: the running graph (issue 'running graph') is not built yet" >&2; exit 2; fi
+
+bench: setup  ## run every benchmark and write docs/benchmarks.md
+	@$(RUN) for b in benchmarks/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
+
+clean:  ## remove colcon build products (keeps .venv)
+	rm -rf build install log
+
+distclean: clean  ## also remove .venv and generated data
+	rm -rf .venv out data runs

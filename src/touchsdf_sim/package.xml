@@ -1,0 +1,29 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>touchsdf_sim</name>
+  <version>0.1.0</version>
+  <description>Simulated 6-DoF arm with a TacTip tactile sensor (PyBullet): objects, penetration maps, the touch procedure, sim_node.</description>
+  <maintainer email="touchsdf-ros@example.com">touchsdf-ros developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>touchsdf_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- from PyPI on a full ROS install: pip install pybullet -->
+  <!-- from PyPI on a full ROS install: pip install trimesh -->
+  <!-- from PyPI on a full ROS install: pip install point-cloud-utils -->
+  <!-- from PyPI on a full ROS install: pip install scikit-image -->
+  <!-- from PyPI on a full ROS install: pip install tqdm -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

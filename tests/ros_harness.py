@@ -1,0 +1,271 @@
+"""Integration-test harness: real node processes over real DDS, always cleaned up.
+
+- Each test gets a ROS_DOMAIN_ID of its own, reserved with a lock file so concurrent test runs on the
+  same machine never share a domain, and LOCALHOST discovery.
+- Executables start from the colcon install tree exactly as `ros2 run <pkg> <exe>` would, each in its
+  own process group with its output in a log file.
+- Waiting is on graph state (publisher/subscriber counts, messages arriving), never a bare sleep.
+- Teardown interrupts, then terminates, then kills every process group it started and reaps it, also
+  when the test failed; the logs of every process are attached to a failing test's report.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTALL = ROOT / "install"
+DOMAIN_RANGE = range(101, 230)  # valid ROS_DOMAIN_IDs for DDS port mapping, clear of the default 0
+LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "touchsdf-ros-domains"
+
+
+def executable(package: str, name: str) -> Path:
+    """Path of an installed executable, where `ros2 run` looks on a full ROS install."""
+    path = INSTALL / package / "lib" / package / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing: run `make setup` (colcon build) first")
+    return path
+
+
+class DomainReservation:
+    """Holds an exclusive lock on one ROS_DOMAIN_ID for the life of a test."""
+
+    def __init__(self) -> None:
+        LOCK_DIR.mkdir(parents=True, exist_ok=True)
+        start = os.getpid() % len(DOMAIN_RANGE)
+        for k in range(len(DOMAIN_RANGE)):
+            domain = DOMAIN_RANGE[(start + k) % len(DOMAIN_RANGE)]
+            handle = open(LOCK_DIR / f"{domain}.lock", "w")
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            self.domain_id, self._handle = domain, handle
+            return
+        raise RuntimeError("no free ROS_DOMAIN_ID in 101..229 (too many concurrent test runs?)")
+
+    def release(self) -> None:
+        fcntl.flock(self._handle, fcntl.LOCK_UN)
+        self._handle.close()
+
+
+class NodeProcess:
+    """One started process (a node executable or a helper script) with its log file."""
+
+    def __init__(self, argv: list[str], env: dict[str, str], log_path: Path, label: str) -> None:
+        self.label, self.log_path, self.argv = label, log_path, argv
+        self._log = open(log_path, "wb")
+        self.popen = subprocess.Popen(
+            argv, env=env, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True, cwd=ROOT,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def log_text(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def signal(self, sig: int) -> None:
+        """Send sig to the whole process group (children of the node too)."""
+        if self.alive():
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, timeout_s: float = 10.0) -> int | None:
+        """SIGINT, then SIGTERM, then SIGKILL the group; reap; return the exit code."""
+        for sig, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            if not self.alive():
+                break
+            self.signal(sig)
+            try:
+                self.popen.wait(wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait(5.0)
+        if self._log.closed:  # stopped before
+            return code
+        try:  # anything left in the group (e.g. a grandchild) goes too
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self._log.close()
+        return code
+
+
+class RosGraph:
+    """A test's view of the graph: start processes, and a probe node to publish, subscribe, call."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self._reservation = DomainReservation()
+        self.domain_id = self._reservation.domain_id
+        self.processes: list[NodeProcess] = []
+        self.env = dict(os.environ)
+        self.env.update(
+            ROS_DOMAIN_ID=str(self.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0",
+        )
+        os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        self.node = rclpy.create_node("test_probe", context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.node)
+        self._spin = threading.Thread(target=self._spin_until_shutdown, daemon=True)
+        self._spin.start()
+
+    def _spin_until_shutdown(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            self.executor.spin()
+        except (ExternalShutdownException, RuntimeError):
+            pass
+
+    # ----------------------------------------------------------------------------- processes
+    def start(self, package: str, name: str, *args: str, params: dict[str, Any] | None = None,
+              params_file: str | Path | None = None, namespace: str | None = None,
+              label: str | None = None) -> NodeProcess:
+        """Start an installed executable as `ros2 run package name args --ros-args ...` would."""
+        argv = [str(executable(package, name)), *args]
+        ros_args: list[str] = []
+        if namespace:
+            ros_args += ["-r", f"__ns:={namespace}"]
+        if params_file:
+            ros_args += ["--params-file", str(params_file)]
+        for key, value in (params or {}).items():
+            ros_args += ["-p", f"{key}:={_param_text(value)}"]
+        if ros_args:
+            argv += ["--ros-args", *ros_args]
+        return self._launch(argv, label or name)
+
+    def start_script(self, script: str | Path, *args: str, label: str | None = None) -> NodeProcess:
+        """Start a Python helper script with this interpreter (for tests of interfaces alone)."""
+        return self._launch([sys.executable, str(script), *args], label or Path(script).stem)
+
+    def _launch(self, argv: list[str], label: str) -> NodeProcess:
+        index = len(self.processes)
+        proc = NodeProcess(argv, self.env, self.log_dir / f"{index:02d}_{label}.log", label)
+        self.processes.append(proc)
+        return proc
+
+    def logs(self) -> str:
+        return "\n".join(
+            f"----- {p.label} (pid {p.pid}, exit {p.popen.poll()}) {' '.join(p.argv)}\n"
+            f"{p.log_text()}" for p in self.processes
+        )
+
+    # ----------------------------------------------------------------------------- waiting
+    def wait_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+        """Poll condition until true; on timeout fail with what was awaited and the logs."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if condition():
+                return
+            dead = [p for p in self.processes if not p.alive()]
+            if dead:
+                raise AssertionError(
+                    f"while waiting for {what}: process {dead[0].label} exited with code "
+                    f"{dead[0].popen.poll()}\n{self.logs()}")
+            time.sleep(0.05)
+        raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout_s: float = 30.0) -> None:
+        self.wait_until(lambda: self.node.count_publishers(topic) >= count, timeout_s,
+                        f"{count} publisher(s) on {topic}")
+
+    def wait_for_subscribers(self, topic: str, count: int = 1, timeout_s: float = 30.0) -> None:
+        self.wait_until(lambda: self.node.count_subscribers(topic) >= count, timeout_s,
+                        f"{count} subscriber(s) on {topic}")
+
+    def wait_for_service(self, client, timeout_s: float = 30.0) -> None:
+        self.wait_until(client.service_is_ready, timeout_s, f"service {client.srv_name}")
+
+    # ----------------------------------------------------------------------------- messaging
+    def collector(self, topic: str, msg_type, qos=10) -> MessageCollector:
+        """Subscribe now; messages accumulate in the returned collector."""
+        return MessageCollector(self, topic, msg_type, qos)
+
+    def call(self, srv_type, name: str, request, timeout_s: float = 60.0):
+        """Call a service (waiting for it first) and return the response."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            self.wait_for_service(client, timeout_s)
+            future = client.call_async(request)
+            self.wait_until(future.done, timeout_s, f"the response of {name}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    # ----------------------------------------------------------------------------- teardown
+    def close(self) -> dict[str, int | None]:
+        """Stop every process (reaped), shut the probe down, free the domain. Returns exit codes."""
+        codes = {f"{i}:{p.label}": p.stop() for i, p in enumerate(self.processes)}
+        self.executor.shutdown(timeout_sec=5.0)
+        self._spin.join(timeout=5.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        self._reservation.release()
+        return codes
+
+
+class MessageCollector:
+    """Messages received on one topic, in arrival order, thread-safe."""
+
+    def __init__(self, graph: RosGraph, topic: str, msg_type, qos) -> None:
+        self.graph, self.topic = graph, topic
+        self._lock = threading.Lock()
+        self._messages: list = []
+        self.subscription = graph.node.create_subscription(msg_type, topic, self._on_message, qos)
+
+    def _on_message(self, msg) -> None:
+        with self._lock:
+            self._messages.append(msg)
+
+    @property
+    def messages(self) -> list:
+        with self._lock:
+            return list(self._messages)
+
+    def wait_for(self, count: int, timeout_s: float = 60.0) -> list:
+        self.graph.wait_until(lambda: len(self.messages) >= count, timeout_s,
+                              f"{count} message(s) on {self.topic} (got {len(self.messages)})")
+        return self.messages
+
+
+def _param_text(value: Any) -> str:
+    """A value as `-p name:=value` text (YAML)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_param_text(v) for v in value) + "]"
+    return str(value)
+
+
+def wait_for_exit(processes: Iterable[NodeProcess], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    for proc in processes:
+        proc.popen.wait(max(0.1, deadline - time.monotonic()))
