@@ -62,8 +62,10 @@ class DomainReservation:
 class NodeProcess:
     """One started process (a node executable or a helper script) with its log file."""
 
-    def __init__(self, argv: list[str], env: dict[str, str], log_path: Path, label: str) -> None:
+    def __init__(self, argv: list[str], env: dict[str, str], log_path: Path, label: str,
+                 expect_exit: bool = False) -> None:
         self.label, self.log_path, self.argv = label, log_path, argv
+        self.expect_exit = expect_exit  # a tool that ends by itself (exit 0 is not a failure)
         self._log = open(log_path, "wb")
         self.popen = subprocess.Popen(
             argv, env=env, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -148,8 +150,11 @@ class RosGraph:
     # ----------------------------------------------------------------------------- processes
     def start(self, package: str, name: str, *args: str, params: dict[str, Any] | None = None,
               params_file: str | Path | None = None, namespace: str | None = None,
-              label: str | None = None) -> NodeProcess:
-        """Start an installed executable as `ros2 run package name args --ros-args ...` would."""
+              label: str | None = None, expect_exit: bool = False) -> NodeProcess:
+        """Start an installed executable as `ros2 run package name args --ros-args ...` would.
+
+        expect_exit: the process ends by itself (a tool); only a non-zero exit then fails waits.
+        """
         argv = [str(executable(package, name)), *args]
         ros_args: list[str] = []
         if namespace:
@@ -160,15 +165,18 @@ class RosGraph:
             ros_args += ["-p", f"{key}:={_param_text(value)}"]
         if ros_args:
             argv += ["--ros-args", *ros_args]
-        return self._launch(argv, label or name)
+        return self._launch(argv, label or name, expect_exit)
 
-    def start_script(self, script: str | Path, *args: str, label: str | None = None) -> NodeProcess:
+    def start_script(self, script: str | Path, *args: str, label: str | None = None,
+                     expect_exit: bool = False) -> NodeProcess:
         """Start a Python helper script with this interpreter (for tests of interfaces alone)."""
-        return self._launch([sys.executable, str(script), *args], label or Path(script).stem)
+        return self._launch([sys.executable, str(script), *args], label or Path(script).stem,
+                            expect_exit)
 
-    def _launch(self, argv: list[str], label: str) -> NodeProcess:
+    def _launch(self, argv: list[str], label: str, expect_exit: bool) -> NodeProcess:
         index = len(self.processes)
-        proc = NodeProcess(argv, self.env, self.log_dir / f"{index:02d}_{label}.log", label)
+        proc = NodeProcess(argv, self.env, self.log_dir / f"{index:02d}_{label}.log", label,
+                           expect_exit)
         self.processes.append(proc)
         return proc
 
@@ -185,7 +193,8 @@ class RosGraph:
         while time.monotonic() < deadline:
             if condition():
                 return
-            dead = [p for p in self.processes if not p.alive()]
+            dead = [p for p in self.processes if not p.alive()
+                    and (not p.expect_exit or p.popen.returncode != 0)]
             if dead:
                 raise AssertionError(
                     f"while waiting for {what}: process {dead[0].label} exited with code "

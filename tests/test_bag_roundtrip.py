@@ -16,11 +16,11 @@ MESSAGES = ("TactileContact", "LocalSurface", "ObjectInfo", "Reconstruction")
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_custom_messages_round_trip_through_a_bag(tmp_path, storage):
-    import touchsdf_msgs.msg as msgs
     from rclpy.serialization import deserialize_message, serialize_message
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-
     from touchsdf_msgs_py.bag_types import touchsdf_typestore
+
+    import touchsdf_msgs.msg as msgs
 
     store = touchsdf_typestore()
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3

@@ -25,7 +25,7 @@ def test_messages_round_trip_between_processes(ros_graph):
         pub = ros_graph.node.create_publisher(msg_type, f"in/{name}", 10)
         ros_graph.wait_for_subscribers(f"in/{name}")
         ros_graph.wait_for_publishers(f"echo/{name}")
-        ros_graph.wait_until(lambda: pub.get_subscription_count() >= 1, 10, "matching")
+        ros_graph.wait_until(lambda p=pub: p.get_subscription_count() >= 1, 10, "matching")
         pub.publish(sent)
         received = collector.wait_for(1, timeout_s=30)[0]
         assert received == sent, f"{name} changed on the way through another process:\n" \

@@ -1,4 +1,4 @@
-"""ament_python package touchsdf_bringup: executables land in lib/touchsdf_bringup (where `ros2 run` looks)."""
+"""ament_python package touchsdf_bringup; executables land in lib/<pkg>, where `ros2 run` looks."""
 
 import glob
 import os
@@ -31,11 +31,12 @@ setup(
     zip_safe=True,
     maintainer="touchsdf-ros developers",
     maintainer_email="touchsdf-ros@example.com",
-    description="Launch files, parameter files, the demo, bag record/play, one-object reconstruction and evaluation of the touchsdf graph.",
+    description="Launch, parameters, demo, bag record/play, reconstruction and evaluation tools",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-
+            "bag_record = touchsdf_bringup.bag_record:main",
+            "bag_play = touchsdf_bringup.bag_play:main",
         ],
     },
 )

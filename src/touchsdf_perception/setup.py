@@ -1,4 +1,4 @@
-"""ament_python package touchsdf_perception: executables land in lib/touchsdf_perception (where `ros2 run` looks)."""
+"""ament_python package touchsdf_perception; executables land in lib/<pkg>, where `ros2 run` looks."""
 
 import glob
 import os
@@ -31,7 +31,7 @@ setup(
     zip_safe=True,
     maintainer="touchsdf-ros developers",
     maintainer_email="touchsdf-ros@example.com",
-    description="Tactile CNN (TouchSDF Table 1) turning penetration maps into local surface patches; training; perception_node.",
+    description="Tactile CNN to local surface patches, training, perception_node",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

@@ -1,4 +1,4 @@
-"""ament_python package touchsdf_recon: executables land in lib/touchsdf_recon (where `ros2 run` looks)."""
+"""ament_python package touchsdf_recon; executables land in lib/<pkg>, where `ros2 run` looks."""
 
 import glob
 import os
@@ -31,7 +31,7 @@ setup(
     zip_safe=True,
     maintainer="touchsdf-ros developers",
     maintainer_email="touchsdf-ros@example.com",
-    description="DeepSDF auto-decoder (TouchSDF Table 2): SDF data, training, test-time latent fit, coarse-to-fine meshing, metrics, recon_node.",
+    description="DeepSDF prior, test-time latent fit, meshing, metrics, recon_node",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

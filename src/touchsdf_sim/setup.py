@@ -1,4 +1,4 @@
-"""ament_python package touchsdf_sim: executables land in lib/touchsdf_sim (where `ros2 run` looks)."""
+"""ament_python package touchsdf_sim; executables land in lib/<pkg>, where `ros2 run` looks."""
 
 import glob
 import os
@@ -31,7 +31,7 @@ setup(
     zip_safe=True,
     maintainer="touchsdf-ros developers",
     maintainer_email="touchsdf-ros@example.com",
-    description="Simulated 6-DoF arm with a TacTip tactile sensor (PyBullet): objects, penetration maps, the touch procedure, sim_node.",
+    description="Simulated arm + TacTip sensor (PyBullet), objects, touch procedure, sim_node",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

@@ -1,0 +1,183 @@
+"""rosbag2 bags with rosbags (pure Python): writing what the graph sends, reading it back.
+
+Bags follow Jazzy's rosbag2 layout (metadata version 9, mcap by default), carry each topic's offered
+QoS so `ros2 bag play` republishes transient-local topics as such, and type hashes computed from the
+installed .msg files. A bag being written lives in `<name>.partial/` and is renamed when closed, so an
+interrupted recording never looks complete.
+"""
+
+from __future__ import annotations
+
+import importlib
+import shutil
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+STORAGES = ("mcap", "sqlite3")
+PARTIAL_SUFFIX = ".partial"
+
+
+class BagError(ValueError):
+    """A bag that cannot be written or read; the message names the file and the problem."""
+
+
+def message_class(type_name: str):
+    """The rclpy class of 'pkg/msg/Name' (or 'pkg/Name'); BagError when not installed."""
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise BagError(f"malformed message type name {type_name!r}")
+    package, kind, name = parts
+    try:
+        return getattr(importlib.import_module(f"{package}.{kind}"), name)
+    except (ImportError, AttributeError) as err:
+        raise BagError(f"message type {type_name} is not installed here") from err
+
+
+def _rosbags_qos(qos: QoSProfile):
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    never = QosTime(sec=0x7FFFFFFF, nsec=0xFFFFFFFF)
+    return Qos(
+        history=QosHistory(int(qos.history)), depth=int(qos.depth),
+        reliability=QosReliability(int(qos.reliability)),
+        durability=QosDurability(int(qos.durability)), deadline=never, lifespan=never,
+        liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=never,
+        avoid_ros_namespace_conventions=False)
+
+
+def qos_from_recorded(profiles) -> QoSProfile | None:
+    """The rclpy QoS of a connection's first recorded offered profile (None when none recorded)."""
+    if not profiles:
+        return None
+    first = profiles[0]
+    history = HistoryPolicy.KEEP_ALL if first.history.value == 2 else HistoryPolicy.KEEP_LAST
+    reliability = (ReliabilityPolicy.BEST_EFFORT if first.reliability.value == 2
+                   else ReliabilityPolicy.RELIABLE)
+    durability = (DurabilityPolicy.TRANSIENT_LOCAL if first.durability.value == 1
+                  else DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=history, depth=max(1, int(first.depth)), reliability=reliability,
+                      durability=durability)
+
+
+class BagWriter:
+    """Write serialized messages to a rosbag2 bag; complete only once closed."""
+
+    def __init__(self, path: str | Path, storage: str = "mcap") -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from touchsdf_msgs_py.bag_types import touchsdf_typestore
+
+        if storage not in STORAGES:
+            raise BagError(f"storage {storage!r} is not one of {STORAGES}")
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path} already exists; choose another output or remove it")
+        self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        if self.partial.exists():
+            shutil.rmtree(self.partial)
+        self.partial.parent.mkdir(parents=True, exist_ok=True)
+        self._store = touchsdf_typestore()
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self._writer = Writer(self.partial, version=9, storage_plugin=plugin)
+        self._writer.open()
+        self._connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+
+    def add_topic(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        if topic in self._connections:
+            return
+        try:
+            self._connections[topic] = self._writer.add_connection(
+                topic, type_name, typestore=self._store,
+                offered_qos_profiles=[_rosbags_qos(qos)])
+        except Exception as err:  # rosbags raises its own errors for unknown types
+            raise BagError(f"{self.partial}: cannot add topic {topic} of type {type_name}: {err}"
+                           ) from err
+        self.counts[topic] = 0
+
+    def write(self, topic: str, stamp_ns: int, raw: bytes) -> None:
+        self._writer.write(self._connections[topic], int(stamp_ns), raw)
+        self.counts[topic] += 1
+
+    def close(self) -> Path:
+        """Finish the bag (metadata.yaml) and move it to its final name."""
+        self._writer.close()
+        self.partial.rename(self.path)
+        return self.path
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    topic: str
+    type_name: str
+    stamp_ns: int
+    raw: bytes
+
+
+@dataclass(frozen=True)
+class BagTopic:
+    name: str
+    type_name: str
+    count: int
+    qos: QoSProfile | None
+
+
+def _open_reader(path: Path):
+    from rosbags.rosbag2 import Reader
+
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if path.name.endswith(PARTIAL_SUFFIX):
+        raise BagError(f"{path}: an unfinished recording (the recorder was interrupted)")
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)")
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as err:  # rosbags raises several error types for corrupt bags
+        raise BagError(f"{path}: cannot open bag: {err}") from err
+    return reader
+
+
+def bag_topics(path: str | Path) -> list[BagTopic]:
+    """Topics of a bag with their types, message counts and recorded QoS."""
+    reader = _open_reader(Path(path))
+    try:
+        return [BagTopic(c.topic, c.msgtype, c.msgcount,
+                         qos_from_recorded(getattr(c.ext, "offered_qos_profiles", None)))
+                for c in reader.connections]
+    finally:
+        reader.close()
+
+
+def read_bag(path: str | Path, topics: list[str] | None = None) -> Iterator[BagMessage]:
+    """Messages of a bag in time order (optionally only some topics); BagError on corrupt data."""
+    path = Path(path)
+    reader = _open_reader(path)
+    try:
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        if topics is not None:
+            unknown = sorted(set(topics) - {c.topic for c in reader.connections})
+            if unknown:
+                raise BagError(f"{path}: has no topic(s) {unknown}; it has "
+                               f"{sorted(c.topic for c in reader.connections)}")
+        try:
+            for conn, stamp, raw in reader.messages(connections=connections):
+                yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(raw))
+        except BagError:
+            raise
+        except Exception as err:
+            raise BagError(f"{path}: corrupt or truncated bag: {err}") from err
+    finally:
+        reader.close()

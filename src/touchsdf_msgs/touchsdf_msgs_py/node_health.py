@@ -1,0 +1,66 @@
+"""Counting, logging-once and /diagnostics for the touchsdf nodes.
+
+A node that meets a bad message must keep serving, say why once (not per message, which floods a log
+at 50 Hz), and let an operator see the counts. NodeHealth holds the counters; the node calls
+`reject(cause, detail)` and `publish_diagnostics()` from a timer.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import Counter
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from touchsdf_msgs_py.topics import DIAGNOSTICS, DIAGNOSTICS_QOS
+
+
+class NodeHealth:
+    """Counters of received/processed/rejected/dropped messages and a DiagnosticStatus of them."""
+
+    def __init__(self, node, hardware_id: str = "touchsdf") -> None:
+        self._node = node
+        self._hardware_id = hardware_id
+        self._lock = threading.Lock()
+        self.counts: Counter[str] = Counter()
+        self.rejected: Counter[str] = Counter()
+        self.gauges: dict[str, float] = {}
+        self.last_error = ""
+        self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+
+    def count(self, key: str, n: int = 1) -> None:
+        with self._lock:
+            self.counts[key] += n
+
+    def gauge(self, key: str, value: float) -> None:
+        with self._lock:
+            self.gauges[key] = float(value)
+
+    def reject(self, cause: str, detail: str) -> None:
+        """Count a dropped message under cause; log the first of each cause as a warning."""
+        with self._lock:
+            self.rejected[cause] += 1
+            first = self.rejected[cause] == 1
+            self.last_error = f"{cause}: {detail}"
+        if first:
+            self._node.get_logger().warning(
+                f"rejected a message ({cause}): {detail} - further '{cause}' rejections are only "
+                "counted (see /diagnostics)")
+
+    def status(self) -> DiagnosticStatus:
+        with self._lock:
+            values = {**{k: str(v) for k, v in sorted(self.counts.items())},
+                      **{f"rejected.{k}": str(v) for k, v in sorted(self.rejected.items())},
+                      **{k: f"{v:.6g}" for k, v in sorted(self.gauges.items())},
+                      "rejected.total": str(sum(self.rejected.values())),
+                      "last_error": self.last_error}
+            level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
+        return DiagnosticStatus(
+            level=level, name=self._node.get_fully_qualified_name(),
+            message="rejected some input" if level else "ok", hardware_id=self._hardware_id,
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+    def publish_diagnostics(self) -> None:
+        msg = DiagnosticArray(status=[self.status()])
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        self._publisher.publish(msg)
