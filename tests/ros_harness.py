@@ -180,10 +180,15 @@ class RosGraph:
         self.processes.append(proc)
         return proc
 
-    def logs(self) -> str:
+    def logs(self, tail_lines: int | None = None) -> str:
+        """Every process's log (or its last tail_lines lines), headed by its command line."""
+        def text(p: NodeProcess) -> str:
+            lines = p.log_text().splitlines()
+            return "\n".join(lines[-tail_lines:] if tail_lines else lines)
+
         return "\n".join(
             f"----- {p.label} (pid {p.pid}, exit {p.popen.poll()}) {' '.join(p.argv)}\n"
-            f"{p.log_text()}" for p in self.processes
+            f"{text(p)}" for p in self.processes
         )
 
     # ----------------------------------------------------------------------------- waiting
@@ -200,7 +205,8 @@ class RosGraph:
                     f"while waiting for {what}: process {dead[0].label} exited with code "
                     f"{dead[0].popen.poll()}\n{self.logs()}")
             time.sleep(0.05)
-        raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+        raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}\n"
+                             f"{self.logs(tail_lines=40)}")
 
     def wait_for_publishers(self, topic: str, count: int = 1, timeout_s: float = 30.0) -> None:
         self.wait_until(lambda: self.node.count_publishers(topic) >= count, timeout_s,

@@ -1,0 +1,209 @@
+"""perception_node: TactileContact in, LocalSurface (world-frame points + normals) out.
+
+The subscription callback only validates and queues; a worker thread runs the predictor, taking
+everything queued (up to max_batch) in one batch when a backlog forms. Bad contacts are counted per
+cause, logged once per cause and dropped; the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from touchsdf_msgs_py import array_to_pointcloud2, image_to_array, pose_to_matrix
+from touchsdf_msgs_py import topics as contract
+from touchsdf_msgs_py.node_health import NodeHealth
+
+from touchsdf_msgs.msg import LocalSurface, TactileContact
+
+MODEL_NAME = "touch_cnn_cpu"
+
+
+def shipped_model_dir(name: str = MODEL_NAME) -> Path:
+    """The checkpoint shipped with the package (source tree, else the ament share directory)."""
+    here = Path(__file__).resolve().parent.parent / "models" / name
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("touchsdf_perception")) / "models" / name
+
+
+def _int(text: str, lo: int, hi: int, read_only: bool = True) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, read_only=read_only, integer_range=[
+        IntegerRange(from_value=lo, to_value=hi, step=1)])
+
+
+class PerceptionNode(Node):
+    def __init__(self) -> None:
+        super().__init__("perception_node")
+        from touchsdf_perception.patches import PatchConfig
+        from touchsdf_perception.predictor import MODES, PatchPredictor
+
+        p = self.declare_parameter
+        p("mode", "cnn", ParameterDescriptor(
+            description=f"how images become patches: {', '.join(MODES)}", read_only=True))
+        p("checkpoint", "", ParameterDescriptor(
+            description="model directory (touch_cnn.pt + card.json); empty: the shipped one",
+            read_only=True))
+        p("points_per_patch", 500, _int("surface points per patch", 1, 100000))
+        p("offset_points_per_patch", 0, _int("extra samples along normals per patch", 0, 100000))
+        p("sigma", 0.0005, ParameterDescriptor(
+            description="std of the along-normal offsets, metres", read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.01, step=0.0)]))
+        p("max_batch", 16, _int("contacts per inference batch when a backlog forms", 1, 256))
+        p("max_queue", 500, _int("contacts waiting for inference before new ones are rejected",
+                                 1, 100000))
+        p("num_threads", 1, _int("torch intra-op threads", 1, 64))
+        p("frame_id", "world", ParameterDescriptor(
+            description="the only sensor_pose frame accepted (and the output frame)",
+            read_only=True))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.frame_id = g("frame_id")
+        self.max_batch, self.max_queue = g("max_batch"), g("max_queue")
+        config = PatchConfig(num_surface_points=g("points_per_patch"),
+                             num_offset_points=g("offset_points_per_patch"),
+                             offset_sigma_m=g("sigma"))
+        mode = g("mode")
+        model_dir = (g("checkpoint") or str(shipped_model_dir())) if mode == "cnn" else None
+        self.predictor = PatchPredictor(mode, model_dir, config=config,
+                                        num_threads=g("num_threads"))
+        self.method = mode
+        self.image_size = self.predictor.image_size_px
+        self.health = NodeHealth(self, "touchsdf_perception")
+        self.publisher = self.create_publisher(LocalSurface, contract.LOCAL_SURFACE,
+                                               contract.LOCAL_SURFACE_QOS)
+        self.create_subscription(TactileContact, contract.TACTILE, self._on_contact,
+                                 contract.TACTILE_QOS)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._queue: deque[tuple[TactileContact, np.ndarray, np.ndarray, float]] = deque()
+        self._cv = threading.Condition()
+        self._seen: set[tuple[str, int]] = set()
+        self._stop = False
+        self._worker = threading.Thread(target=self._work, name="inference", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"mode {mode}" + (f" ({model_dir})" if model_dir else "") + f", {config.num_surface_points}"
+            f" points per patch, batches up to {self.max_batch}")
+
+    # ------------------------------------------------------------------------------ input
+    def _on_contact(self, msg: TactileContact) -> None:
+        self.health.count("received")
+        key = (msg.object_id, int(msg.touch_id))
+        if key in self._seen:
+            self.health.reject("duplicate_touch_id", f"touch {msg.touch_id} of '{msg.object_id}'"
+                               " arrived twice")
+            return
+        if msg.header.frame_id != self.frame_id:
+            self.health.reject("unknown_frame", f"sensor_pose frame '{msg.header.frame_id}', "
+                               f"expected '{self.frame_id}'")
+            return
+        try:
+            image = image_to_array(msg.image)
+            if msg.image.encoding != "32FC1":
+                raise ValueError(f"encoding {msg.image.encoding}, expected 32FC1 (metres)")
+            if image.shape != (self.image_size, self.image_size):
+                raise ValueError(f"image is {image.shape[0]}x{image.shape[1]}, expected "
+                                 f"{self.image_size}x{self.image_size}")
+            if image.min() < 0:
+                raise ValueError("penetration map has negative values")
+        except ValueError as err:
+            self.health.reject("bad_image", str(err))
+            return
+        try:
+            pose = pose_to_matrix(msg.sensor_pose)
+        except ValueError as err:
+            self.health.reject("bad_pose", str(err))
+            return
+        if not msg.in_contact or image.max() <= 0:
+            self.health.reject("no_contact", f"touch {msg.touch_id} has no contact")
+            return
+        with self._cv:
+            if len(self._queue) >= self.max_queue:
+                self.health.reject("queue_full", f"{self.max_queue} contacts already waiting")
+                return
+            self._seen.add(key)
+            self._queue.append((msg, image, pose, time.monotonic()))
+            self._cv.notify()
+
+    # ------------------------------------------------------------------------------ worker
+    def _work(self) -> None:
+        while True:
+            with self._cv:
+                self._cv.wait_for(lambda: self._queue or self._stop)
+                if self._stop:
+                    return
+                batch = [self._queue.popleft() for _ in range(min(self.max_batch,
+                                                                   len(self._queue)))]
+            started = time.perf_counter()
+            try:
+                patches = self.predictor.predict(np.stack([b[1] for b in batch]),
+                                                 np.stack([b[2] for b in batch]))
+            except Exception as err:  # keep serving: count the batch as dropped, say why
+                self.health.reject("inference_error", repr(err))
+                continue
+            per_contact = (time.perf_counter() - started) / len(batch)
+            self.health.gauge("inference_time_per_contact_s", per_contact)
+            self.health.gauge("last_batch_size", len(batch))
+            for (msg, _image, _pose, queued), patch in zip(batch, patches, strict=True):
+                if len(patch) == 0:
+                    self.health.reject("empty_patch", f"touch {msg.touch_id} gave no points")
+                    continue
+                self._publish(msg, patch, per_contact)
+                self.health.gauge("latency_s", time.monotonic() - queued)
+
+    def _publish(self, contact: TactileContact, patch, inference_time: float) -> None:
+        out = LocalSurface(touch_id=contact.touch_id, object_id=contact.object_id,
+                           sensor_pose=contact.sensor_pose, method=self.method,
+                           inference_time=float(inference_time))
+        out.header = contact.header
+        cloud = np.concatenate([patch.points_world, patch.normals_world,
+                                patch.sdf_offsets[:, None]], axis=1)
+        out.points = array_to_pointcloud2(cloud, header=contact.header)
+        self.publisher.publish(out)
+        self.health.count("published")
+
+    def _publish_diagnostics(self) -> None:
+        with self._cv:
+            self.health.gauge("queue_depth", len(self._queue))
+        self.health.publish_diagnostics()
+
+    def stop(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._worker.join(timeout=5.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    try:
+        node = PerceptionNode()
+    except ValueError as err:  # missing/corrupt checkpoint, bad mode: one line, non-zero exit
+        print(f"perception_node: error: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,117 @@
+"""A simulated exploration session: one object in the scene, touches numbered as published.
+
+The ROS-free state behind sim_node: which object is loaded (and where its ground-truth mesh lies on
+disk for evaluators), the seeded random stream of touch targets, and the touch counter. Keeping it
+here lets tests and `reconstruct_object` run exactly what the node runs, without DDS.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from touchsdf_sim.scene import Scene, SceneConfig
+from touchsdf_sim.tactip import TacTipGeometry
+from touchsdf_sim.touch import TouchConfig, TouchResult, TouchSampler
+
+#: Arms the node offers by name; the details live in the ArmConfig defaults (xarm6) and here.
+ARM_PRESETS: dict[str, dict] = {
+    "xarm6": {},
+    "kuka_iiwa": {"urdf": "kuka_iiwa/model.urdf", "flange_link": "lbr_iiwa_link_7",
+                  "flange_offset_m": 0.045, "base_position_m": (-0.2, 0.0, 0.0),
+                  "home_joints_rad": (0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0)},
+    "none": None,  # a floating sensor: no IK, whole-surface touches
+}
+
+
+def mesh_cache_dir() -> Path:
+    """Where ground-truth meshes are written for ObjectInfo.mesh_uri ($TOUCHSDF_CACHE or ~/.cache)."""
+    root = os.environ.get("TOUCHSDF_CACHE") or os.path.join(Path.home(), ".cache", "touchsdf")
+    return Path(root) / "meshes"
+
+
+@dataclass(frozen=True)
+class ObjectPlacement:
+    """What ObjectInfo publishes: world = pose * (scale * normalised)."""
+
+    object_id: str
+    category: str
+    pose: np.ndarray  # 4x4, normalised object frame -> world
+    scale: float  # metres per normalised unit
+    mesh_path: Path  # ground truth in the normalised frame (OBJ)
+
+
+class SimSession:
+    """Scene + touch sampler + seeded target stream + touch numbering."""
+
+    def __init__(self, object_spec: str, *, seed: int = 0, arm: str = "xarm6",
+                 accessible_only: bool = True, scale: float | None = None,
+                 position_xy_m: tuple[float, float] | None = None, yaw_rad: float | None = None,
+                 scene_config: SceneConfig | None = None, touch_config: TouchConfig | None = None,
+                 geometry: TacTipGeometry | None = None) -> None:
+        if arm not in ARM_PRESETS:
+            raise ValueError(f"arm {arm!r} is not one of {sorted(ARM_PRESETS)}")
+        base = scene_config or SceneConfig.from_yaml()
+        preset = ARM_PRESETS[arm]
+        changes: dict = {"use_arm": preset is not None}
+        if preset:
+            changes["arm"] = dataclasses.replace(base.arm, **preset)
+        if scale is not None:
+            changes["object_scale"] = float(scale)
+        if position_xy_m is not None:
+            changes["object_position_m"] = tuple(float(v) for v in position_xy_m)
+        if yaw_rad is not None:
+            changes["object_yaw_rad"] = float(yaw_rad)
+        self.scene_config = dataclasses.replace(base, **changes)
+        sampling = "accessible" if accessible_only and preset is not None else "whole_surface"
+        self.touch_config = dataclasses.replace(touch_config or TouchConfig.from_yaml(),
+                                                sampling=sampling)
+        self.geometry = geometry or TacTipGeometry.from_yaml()
+        self.rng = np.random.default_rng(seed)
+        self.next_touch_id = 0
+        self.scene: Scene | None = None
+        self.sampler: TouchSampler | None = None
+        self.placement: ObjectPlacement | None = None
+        self.load(object_spec)
+
+    def load(self, object_spec: str, scene_config: SceneConfig | None = None) -> ObjectPlacement:
+        """Replace the object (ValueError for a bad spec; the old object stays then)."""
+        from touchsdf_sim.objects import load_object, save_obj
+
+        obj = load_object(object_spec)
+        config = scene_config or self.scene_config
+        scene = Scene(obj.vertices, obj.faces, self.geometry, config, obj.object_id, obj.category)
+        sampler = TouchSampler(scene, self.touch_config)
+        if self.scene is not None:
+            self.scene.close()
+        self.scene, self.sampler, self.scene_config = scene, sampler, config
+        safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", obj.object_id)[-80:]
+        digest = hashlib.sha1(obj.vertices.tobytes() + obj.faces.tobytes()).hexdigest()[:10]
+        mesh_path = mesh_cache_dir() / f"{safe}-{digest}.obj"
+        if not mesh_path.is_file():
+            mesh_path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = mesh_path.with_suffix(f".tmp{os.getpid()}")
+            save_obj(tmp, obj.vertices, obj.faces)
+            tmp.replace(mesh_path)
+        self.placement = ObjectPlacement(obj.object_id, obj.category, scene.object_pose.copy(),
+                                         scene.scale, mesh_path)
+        return self.placement
+
+    def touch(self, target_point: np.ndarray | None = None,
+              target_normal: np.ndarray | None = None) -> TouchResult:
+        """One touch (random when no target); successful touches take the next touch id."""
+        result = self.sampler.touch(self.rng, target_point, target_normal,
+                                    touch_id=self.next_touch_id)
+        if result.ok:
+            self.next_touch_id += 1
+        return result
+
+    def close(self) -> None:
+        if self.scene is not None:
+            self.scene.close()

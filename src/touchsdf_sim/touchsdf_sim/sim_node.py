@@ -1,0 +1,270 @@
+"""sim_node: the simulated arm + TacTip publishing what a real tactile driver would.
+
+Publishes `tactile` (TactileContact per completed touch), `tactile/image` (the penetration map for
+viewers), `object` (ObjectInfo, latched) and /diagnostics. Services `touch` and `load_object`. With
+num_touches > 0 it explores by itself at rate_hz until that many touches succeeded.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from touchsdf_msgs_py import array_to_image, matrix_to_pose, pose_to_matrix
+from touchsdf_msgs_py import topics as contract
+from touchsdf_msgs_py.node_health import NodeHealth
+
+from touchsdf_msgs.msg import ObjectInfo, TactileContact
+from touchsdf_msgs.srv import LoadObject, Touch
+from touchsdf_sim.session import ARM_PRESETS, SimSession
+
+
+def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
+                integer: bool = False, read_only: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_node")
+        p = self.declare_parameter
+        p("object", "mug:1003", _descriptor(
+            "object spec: category:instance (mug:1003), pybullet:duck, shapenet:<dir>, mesh path",
+            read_only=True))
+        p("scale", 0.2, _descriptor("metres per normalised unit (bbox diagonal in m)",
+                                    lo=0.01, hi=2.0, read_only=True))
+        p("object_x", 0.40, _descriptor("object bbox centre x on the table, m", lo=-2.0, hi=2.0,
+                                        read_only=True))
+        p("object_y", 0.0, _descriptor("object bbox centre y on the table, m", lo=-2.0, hi=2.0,
+                                       read_only=True))
+        p("object_yaw", 0.0, _descriptor("object rotation about world z, rad", lo=-math.pi,
+                                         hi=math.pi, read_only=True))
+        p("arm", "xarm6", _descriptor(f"arm carrying the sensor: {', '.join(ARM_PRESETS)}",
+                                      read_only=True))
+        p("accessible_only", True, _descriptor(
+            "touch only where the arm reaches from above the table (false: whole surface)",
+            read_only=True))
+        p("seed", 0, _descriptor("seed of the touch target stream", lo=0, hi=2**31 - 1,
+                                 integer=True, read_only=True))
+        p("num_touches", 20, _descriptor(
+            "successful touches to explore by itself (0: only on the touch service)", lo=0,
+            hi=100000, integer=True))
+        p("rate_hz", 2.0, _descriptor("exploration rate, touches per second", lo=0.01, hi=1000.0))
+        p("max_attempts_per_touch", 10, _descriptor(
+            "exploration gives up after num_touches * this many attempts", lo=1, hi=1000,
+            integer=True))
+        p("wait_for_subscribers", 0, _descriptor(
+            "exploration starts once `tactile` has this many subscribers (late joiners of a "
+            "volatile topic miss earlier touches)", lo=0, hi=100, integer=True))
+        p("frame_id", "world", _descriptor("frame of every published pose", read_only=True))
+        p("publish_image", True, _descriptor("also publish tactile/image for viewers"))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        g = self.get_parameter
+        self.frame_id = g("frame_id").value
+        self.health = NodeHealth(self, "touchsdf_sim")
+        self.session = SimSession(
+            g("object").value, seed=g("seed").value, arm=g("arm").value,
+            accessible_only=g("accessible_only").value, scale=g("scale").value,
+            position_xy_m=(g("object_x").value, g("object_y").value),
+            yaw_rad=g("object_yaw").value)
+
+        self.contact_pub = self.create_publisher(TactileContact, contract.TACTILE,
+                                                 contract.TACTILE_QOS)
+        self.image_pub = self.create_publisher(Image, contract.TACTILE_IMAGE,
+                                               contract.TACTILE_IMAGE_QOS)
+        self.object_pub = self.create_publisher(ObjectInfo, contract.OBJECT, contract.OBJECT_QOS)
+        # PyBullet is single-threaded: every callback that touches the scene shares one group.
+        scene_group = MutuallyExclusiveCallbackGroup()
+        self.create_service(Touch, "touch", self._on_touch, callback_group=scene_group)
+        self.create_service(LoadObject, "load_object", self._on_load_object,
+                            callback_group=scene_group)
+        self.explore_timer = self.create_timer(1.0 / g("rate_hz").value, self._explore,
+                                               callback_group=scene_group)
+        self.create_timer(1.0, self.health.publish_diagnostics)
+        self.attempts = 0
+        self.exploration_done = False
+        self._publish_object()
+        self.get_logger().info(
+            f"object {self.session.placement.object_id} at scale {self.session.placement.scale} "
+            f"(ground truth {self.session.placement.mesh_path}); exploring "
+            f"{g('num_touches').value} touches at {g('rate_hz').value} Hz")
+
+    # ------------------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for param in params:
+            if param.name == "rate_hz" and hasattr(self, "explore_timer"):
+                self.explore_timer.timer_period_ns = int(1e9 / param.value)
+            if param.name == "num_touches":
+                self.exploration_done = False
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------------------ publishing
+    def _publish_object(self) -> None:
+        placement = self.session.placement
+        msg = ObjectInfo(object_id=placement.object_id, category=placement.category,
+                         scale=float(placement.scale), mesh_uri=placement.mesh_path.as_uri())
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.pose = matrix_to_pose(placement.pose)
+        self.object_pub.publish(msg)
+
+    def _publish_touch(self, result) -> TactileContact:
+        stamp = self.get_clock().now().to_msg()
+        msg = TactileContact(touch_id=result.touch_id, object_id=self.session.placement.object_id,
+                             mean_intensity=float(result.mean_intensity), in_contact=True)
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = stamp
+        msg.image = array_to_image(result.penetration_map.astype(np.float32))
+        msg.image.header = msg.header
+        msg.sensor_pose = matrix_to_pose(result.sensor_pose)
+        self.contact_pub.publish(msg)
+        if self.get_parameter("publish_image").value:
+            self.image_pub.publish(msg.image)
+        self.health.count("published")
+        return msg
+
+    def _run_touch(self, point=None, normal=None):
+        started = time.perf_counter()
+        result = self.session.touch(point, normal)
+        self.health.gauge("touch_time_s", time.perf_counter() - started)
+        self.health.count("attempts")
+        if not result.ok:
+            self.health.count("skipped")
+            self.get_logger().info(f"touch skipped: {result.skip_reason}")
+            return result, None
+        return result, self._publish_touch(result)
+
+    # ------------------------------------------------------------------------------ callbacks
+    def _explore(self) -> None:
+        target = self.get_parameter("num_touches").value
+        if self.exploration_done or self.session.next_touch_id >= target:
+            if not self.exploration_done and target:
+                self.get_logger().info(f"exploration done: {self.session.next_touch_id} touches")
+            self.exploration_done = True
+            return
+        if self.contact_pub.get_subscription_count() < self.get_parameter(
+                "wait_for_subscribers").value:
+            return
+        limit = target * self.get_parameter("max_attempts_per_touch").value
+        if self.attempts >= limit:
+            self.get_logger().error(
+                f"exploration stopped: {self.session.next_touch_id}/{target} touches succeeded "
+                f"in {self.attempts} attempts (see the skip reasons above)")
+            self.exploration_done = True
+            return
+        self.attempts += 1
+        result, msg = self._run_touch()
+        if msg is not None:
+            self.get_logger().info(
+                f"touch {result.touch_id}: {result.num_patch_hits} patch rays hit, mean "
+                f"intensity {result.mean_intensity:.2f}")
+
+    def _on_touch(self, request: Touch.Request, response: Touch.Response) -> Touch.Response:
+        point = normal = None
+        if not request.random:
+            point = np.array([request.target_point.x, request.target_point.y,
+                              request.target_point.z])
+            normal = np.array([request.target_normal.x, request.target_normal.y,
+                               request.target_normal.z])
+            if not (np.isfinite(point).all() and np.isfinite(normal).all()
+                    and np.linalg.norm(normal) > 1e-9):
+                response.success = False
+                response.message = "target_point/target_normal must be finite, normal non-zero"
+                self.health.reject("bad_touch_request", response.message)
+                return response
+        result, msg = self._run_touch(point, normal)
+        response.success = msg is not None
+        response.message = (f"touch {result.touch_id}: {result.num_patch_hits} patch hits"
+                            if msg is not None else result.skip_reason)
+        if msg is not None:
+            response.contact = msg
+        return response
+
+    def _on_load_object(self, request: LoadObject.Request,
+                        response: LoadObject.Response) -> LoadObject.Response:
+        config = self.session.scene_config
+        import dataclasses
+
+        changes = {}
+        if request.scale > 0:
+            changes["object_scale"] = float(request.scale)
+        if not request.use_default_pose:
+            try:
+                pose = pose_to_matrix(request.pose)
+            except ValueError as err:
+                response.success, response.message = False, f"bad pose: {err}"
+                return response
+            # Objects stand upright on the table: only x, y and a yaw about z are free.
+            R = pose[:3, :3]
+            from touchsdf_sim.objects import y_up_to_z_up
+
+            yaw_part = R @ y_up_to_z_up().T
+            if abs(yaw_part[2, 2] - 1.0) > 1e-6:
+                response.success = False
+                response.message = ("pose must keep the object upright (rotation = yaw about z "
+                                    "times the +Y-up to +Z-up turn); place it on the table")
+                return response
+            changes["object_position_m"] = (float(pose[0, 3]), float(pose[1, 3]))
+            changes["object_yaw_rad"] = float(math.atan2(yaw_part[1, 0], yaw_part[0, 0]))
+        try:
+            placement = self.session.load(request.object_spec,
+                                          dataclasses.replace(config, **changes))
+        except ValueError as err:
+            response.success, response.message = False, str(err)
+            self.get_logger().error(f"load_object failed: {err}")
+            return response
+        self.attempts, self.exploration_done = 0, False
+        self._publish_object()
+        response.success = True
+        response.message = f"loaded {placement.object_id}"
+        response.object = ObjectInfo(object_id=placement.object_id, category=placement.category,
+                                     scale=placement.scale, mesh_uri=placement.mesh_path.as_uri(),
+                                     pose=matrix_to_pose(placement.pose))
+        response.object.header.frame_id = self.frame_id
+        return response
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    try:
+        node = SimNode()
+    except ValueError as err:  # bad object spec or config: one line, non-zero exit
+        print(f"sim_node: error: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.session.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
