@@ -41,8 +41,8 @@ def tilted_pose() -> np.ndarray:
 
 
 def diagnostics_value(ros_graph, collector, key: str) -> int:
-    for array in reversed(collector.messages):
-        for status in array.status:
+    for diagnostics in reversed(collector.messages):
+        for status in diagnostics.status:
             if status.name.endswith("perception_node"):
                 values = {kv.key: kv.value for kv in status.values}
                 if key in values:
