@@ -37,6 +37,8 @@ setup(
         "console_scripts": [
             "bag_record = touchsdf_bringup.bag_record:main",
             "bag_play = touchsdf_bringup.bag_play:main",
+            "bringup = touchsdf_bringup.bringup:main",
+            "reconstruct_object = touchsdf_bringup.reconstruct_object:main",
         ],
     },
 )

@@ -1,0 +1,7 @@
+# recon_node parameters of the live session and of replay.
+/**:
+  ros__parameters:
+    config: ""                # empty: share/touchsdf_recon/config/recon.yaml (fit + meshing)
+    model_dir: ""             # empty: share/touchsdf_recon/models/deepsdf_cpu
+    frame_id: world
+    publish_marker: true

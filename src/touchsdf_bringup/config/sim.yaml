@@ -1,0 +1,17 @@
+# sim_node parameters of the live session (bringup, launch/live.launch.yaml). Units: m, rad, Hz.
+/**:
+  ros__parameters:
+    object: "mug:1003"        # unseen procedural mug (instances >= 1000 are never trained on)
+    scale: 0.2                # metres per normalised unit (the paper scales ShapeNet to 20 %)
+    object_x: 0.40            # bbox centre on the table, m
+    object_y: 0.0
+    object_yaw: 0.0           # rad about world z
+    arm: xarm6                # xarm6 | kuka_iiwa | none (floating sensor, whole surface)
+    accessible_only: true     # reachable by IK from above the table (paper's robot setting)
+    seed: 0
+    num_touches: 20
+    rate_hz: 2.0
+    max_attempts_per_touch: 10
+    wait_for_subscribers: 1   # bringup sets 2 when it records
+    frame_id: world
+    publish_image: true

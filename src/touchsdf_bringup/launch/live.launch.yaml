@@ -1,0 +1,26 @@
+# The live graph on a full ROS 2 install: ros2 launch touchsdf_bringup live.launch.yaml
+# Same executables and parameter files as `bringup` (tests/test_launch_files.py checks it).
+launch:
+  - arg: {name: object, default: "mug:1003"}
+  - arg: {name: num_touches, default: "20"}
+  - arg: {name: rate_hz, default: "2.0"}
+  - arg: {name: seed, default: "0"}
+  - group:
+      - push_ros_namespace: {namespace: touchsdf}
+      - node:
+          pkg: touchsdf_recon
+          exec: recon_node
+          param: [{from: "$(find-pkg-share touchsdf_bringup)/config/recon.yaml"}]
+      - node:
+          pkg: touchsdf_perception
+          exec: perception_node
+          param: [{from: "$(find-pkg-share touchsdf_bringup)/config/perception.yaml"}]
+      - node:
+          pkg: touchsdf_sim
+          exec: sim_node
+          param:
+            - {from: "$(find-pkg-share touchsdf_bringup)/config/sim.yaml"}
+            - {name: object, value: "$(var object)"}
+            - {name: num_touches, value: "$(var num_touches)"}
+            - {name: rate_hz, value: "$(var rate_hz)"}
+            - {name: seed, value: "$(var seed)"}

@@ -1,0 +1,261 @@
+"""bringup: start the graph (sim, perception, recon, recorder) as processes and run one session.
+
+    bringup [--object mug:1003] [--touches 20] [--rate 2] [--seed 0] [--output out]
+
+Each node starts exactly as `ros2 run` would (from the install tree) with the parameter files in
+touchsdf_bringup's config/, in namespace /touchsdf; their logs stream here with a [node] prefix.
+The session ends when the reconstruction has used every touch: the final mesh is requested from
+recon's `reconstruct` service, the recorder is stopped (bag complete), and OUTPUT gets mesh.obj,
+mesh.ply, reconstruction.png, cd_vs_touches.png, metrics.json and bag/. Exits non-zero if a node
+dies or the session times out; Ctrl-C ends every process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from touchsdf_bringup.processes import NodeSpec, ProcessGroup, share_file
+
+DEFAULT_OBJECT = "mug:1003"  # a procedural mug never used in training (instances >= 1000)
+
+
+def graph_specs(args, output: Path) -> list[NodeSpec]:
+    """The processes of a live session, in start order (also what the launch file names)."""
+    config = lambda name: share_file("touchsdf_bringup", "config", name)  # noqa: E731
+    specs = [
+        NodeSpec("touchsdf_recon", "recon_node", "recon", params_file=config("recon.yaml"),
+                 params={"model_dir": args.model_dir} if args.model_dir else {}),
+        NodeSpec("touchsdf_perception", "perception_node", "perception",
+                 params_file=config("perception.yaml"),
+                 params={"mode": args.mode} if args.mode else {}),
+    ]
+    waiting = 1
+    if not args.no_record:
+        specs.append(NodeSpec("touchsdf_bringup", "bag_record", "recorder", namespace="",
+                              args=["--output", str(output / "bag"), "--topics", "tactile",
+                                    "object", "local_surface", "reconstruction"],
+                              is_tool=True))
+        waiting = 2  # perception and the recorder must hear every touch
+    specs.append(NodeSpec("touchsdf_sim", "sim_node", "sim", params_file=config("sim.yaml"),
+                          params={"object": args.object, "num_touches": args.touches,
+                                  "rate_hz": args.rate, "seed": args.seed,
+                                  "wait_for_subscribers": waiting}))
+    return specs
+
+
+class SessionProbe:
+    """A node of our own that watches the session and asks recon for the final mesh."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from touchsdf_msgs_py import topics as t
+
+        from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
+
+        rclpy.init()
+        self.node = rclpy.create_node("bringup", namespace=t.NAMESPACE)
+        self.lock = threading.Lock()
+        self.reconstructions: list = []
+        self.patches: list = []
+        self.object = None
+        self.node.create_subscription(Reconstruction, t.RECONSTRUCTION, self._on_recon,
+                                      t.RECONSTRUCTION_QOS)
+        self.node.create_subscription(LocalSurface, t.LOCAL_SURFACE, self._on_patch,
+                                      t.LOCAL_SURFACE_QOS)
+        self.node.create_subscription(ObjectInfo, t.OBJECT, self._on_object, t.OBJECT_QOS)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown while spinning
+            pass
+
+    def _on_recon(self, msg) -> None:
+        with self.lock:
+            self.reconstructions.append(msg)
+
+    def _on_patch(self, msg) -> None:
+        with self.lock:
+            self.patches.append(msg)
+
+    def _on_object(self, msg) -> None:
+        with self.lock:
+            self.object = msg
+
+    def touches_reconstructed(self) -> int:
+        with self.lock:
+            return max((r.num_touches for r in self.reconstructions), default=0)
+
+    def final_mesh(self, resolution: int, output_path: Path, timeout_s: float):
+        from touchsdf_msgs.srv import Reconstruct
+
+        client = self.node.create_client(Reconstruct, "reconstruct")
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise TimeoutError("recon's reconstruct service did not appear")
+        future = client.call_async(Reconstruct.Request(resolution=resolution,
+                                                       output_path=str(output_path)))
+        deadline = time.monotonic() + timeout_s
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise TimeoutError("reconstruct service did not answer")
+            time.sleep(0.05)
+        return future.result()
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float) -> dict:
+    """mesh.ply, pictures and metrics.json from what the session produced."""
+    from touchsdf_msgs_py import mesh_to_arrays, pointcloud2_to_array, pose_to_matrix
+    from touchsdf_recon.meshing import write_mesh
+    from touchsdf_recon.recon_node import load_ground_truth
+
+    from touchsdf_bringup.figures import cd_curve_figure, reconstruction_figure
+
+    recon = final.reconstruction
+    vertices, faces = mesh_to_arrays(recon.mesh)
+    write_mesh(output / "mesh.ply", vertices, faces)
+    info = probe.object
+    pose, scale = pose_to_matrix(info.pose), info.scale
+
+    def normalised(points):
+        return (np.asarray(points, np.float64) - pose[:3, 3]) @ pose[:3, :3] / scale
+
+    with probe.lock:
+        recons = sorted(probe.reconstructions, key=lambda r: r.num_touches)
+        patches = sorted(probe.patches, key=lambda p: p.touch_id)
+    truth = load_ground_truth(info.mesh_uri)
+    patch_points = [normalised(pointcloud2_to_array(p.points, ("x", "y", "z"))) for p in patches]
+    cd = recon.chamfer_distance if math.isfinite(recon.chamfer_distance) else None
+    if truth is not None:
+        reconstruction_figure(output / "reconstruction.png", truth, patch_points,
+                              (normalised(vertices), faces),
+                              f"{info.object_id}: {recon.num_touches} touches", cd)
+    curve = [(r.num_touches, r.chamfer_distance) for r in recons
+             if math.isfinite(r.chamfer_distance)]
+    if curve:
+        cd_curve_figure(output / "cd_vs_touches.png", [c[0] for c in curve],
+                        [c[1] for c in curve], f"{info.object_id} (live meshes, 128^3)")
+    metrics = {
+        "object": info.object_id, "category": info.category, "touches_used": recon.num_touches,
+        "chamfer_distance": cd, "fscore_1pct": _finite(recon.fscore_1pct),
+        "final_mesh_resolution": recon.mesh_resolution,
+        "frame": "normalised object frame (bbox diagonal 1); CD with 2048 samples",
+        "curve": [{"touches": r.num_touches, "chamfer_distance": _finite(r.chamfer_distance),
+                   "fscore_1pct": _finite(r.fscore_1pct), "loss": r.loss,
+                   "iterations": r.iterations, "fit_time_s": r.optimisation_time,
+                   "meshing_time_s": r.meshing_time} for r in recons],
+        "times": {
+            "session_wall_s": round(wall_s, 2),
+            "perception_per_touch_s": _mean([p.inference_time for p in patches]),
+            "fit_per_update_s": _mean([r.optimisation_time for r in recons]),
+            "live_meshing_per_update_s": _mean([r.meshing_time for r in recons]),
+            "final_meshing_s": recon.meshing_time,
+        },
+        "settings": {"touches": args.touches, "rate_hz": args.rate, "seed": args.seed,
+                     "mode": args.mode or "(perception.yaml)"},
+    }
+    (output / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+    return metrics
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _mean(values: list[float]) -> float | None:
+    return round(float(np.mean(values)), 4) if values else None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--object", default=DEFAULT_OBJECT)
+    parser.add_argument("--touches", type=int, default=20)
+    parser.add_argument("--rate", type=float, default=2.0, help="touches per second")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mode", choices=("cnn", "analytic", "flat_disc"), default=None,
+                        help="perception mode (default: config/perception.yaml)")
+    parser.add_argument("--model-dir", default=None, help="DeepSDF model folder (recon_node)")
+    parser.add_argument("--output", type=Path, default=Path("out"))
+    parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--resolution", type=int, default=256, help="final mesh grid")
+    parser.add_argument("--timeout", type=float, default=600.0, help="session limit, seconds")
+    parser.add_argument("--quiet", action="store_true", help="do not echo node logs")
+    args = parser.parse_args(argv)
+    if args.touches < 1 or args.rate <= 0:
+        print("bringup: error: --touches must be >= 1 and --rate > 0", file=sys.stderr)
+        return 2
+    output = args.output.resolve()
+    output.mkdir(parents=True, exist_ok=True)
+    for stale in ("bag", "bag.partial"):
+        if (output / stale).exists():
+            shutil.rmtree(output / stale)
+    (output / "logs").mkdir(exist_ok=True)
+
+    group = ProcessGroup(log_dir=output / "logs", echo=not args.quiet)
+    probe, code, started = None, 0, time.monotonic()
+    try:
+        probe = SessionProbe()
+        for spec in graph_specs(args, output):
+            group.start(spec)
+        deadline = started + args.timeout
+        while probe.touches_reconstructed() < args.touches:
+            dead = group.failed()
+            if dead:
+                raise RuntimeError(", ".join(f"{n} exited with code {c}" for n, c in dead))
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"only {probe.touches_reconstructed()}/{args.touches} "
+                                   f"touches reconstructed after {args.timeout:.0f} s")
+            time.sleep(0.2)
+        final = probe.final_mesh(args.resolution, output / "mesh.obj", timeout_s=120.0)
+        if not final.success:
+            raise RuntimeError(f"final reconstruction failed: {final.message}")
+        wall = time.monotonic() - started
+        codes = group.stop()
+        bad = {n: c for n, c in codes.items() if c not in (0, -2)}
+        if bad:
+            print(f"bringup: warning: unclean exits {bad}", file=sys.stderr)
+        metrics = write_results(probe, final, output, args, wall)
+        cd = metrics["chamfer_distance"]
+        print(f"\nbringup: {metrics['object']}, {metrics['touches_used']} touches, "
+              + (f"CD {cd:.5f}, " if cd is not None else "")
+              + f"{wall:.1f} s\n  mesh      {output / 'mesh.obj'} (+ mesh.ply)\n"
+              f"  picture   {output / 'reconstruction.png'}\n"
+              f"  curve     {output / 'cd_vs_touches.png'}\n"
+              f"  metrics   {output / 'metrics.json'}\n"
+              + ("" if args.no_record else f"  bag       {output / 'bag'}\n")
+              + f"  logs      {output / 'logs'}/", flush=True)
+    except KeyboardInterrupt:
+        code = 130
+    except (RuntimeError, TimeoutError, ValueError) as err:
+        print(f"bringup: error: {err}", file=sys.stderr)
+        code = 1
+    finally:
+        group.stop()
+        if probe is not None:
+            probe.close()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

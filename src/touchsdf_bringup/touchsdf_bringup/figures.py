@@ -1,0 +1,90 @@
+"""Pictures people would rather look at than read: shape, touches and reconstruction side by side,
+and Chamfer distance against the number of touches."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+#: View: ShapeNet's +Y is up, so plot (x, z, y) with y vertical.
+_AXES = (0, 2, 1)
+
+
+def _mesh_axes(ax, vertices: np.ndarray, faces: np.ndarray, color, title: str,
+               max_faces: int = 20000) -> None:
+    if len(faces) > max_faces:  # matplotlib draws every polygon: decimate, keep it quick
+        import igl
+
+        out = igl.qslim(np.asarray(vertices, np.float64), np.asarray(faces, np.int32), max_faces)
+        vertices, faces = np.asarray(out[0]), np.asarray(out[1])
+    tris = vertices[faces][:, :, _AXES]
+    # simple Lambert shading from a fixed light so the shape reads without a renderer
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    light = np.array([0.4, -0.6, 0.7]) / np.linalg.norm([0.4, -0.6, 0.7])
+    shade = 0.35 + 0.65 * np.clip(np.abs(n @ light), 0, 1)
+    rgb = np.clip(np.outer(shade, matplotlib.colors.to_rgb(color)), 0, 1)
+    ax.add_collection3d(Poly3DCollection(tris, facecolors=rgb, edgecolors="none"))
+    _frame(ax, title)
+
+
+def _frame(ax, title: str) -> None:
+    ax.set_xlim(-0.5, 0.5)
+    ax.set_ylim(-0.5, 0.5)
+    ax.set_zlim(-0.5, 0.5)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=20, azim=-60)
+    ax.set_axis_off()
+    ax.set_title(title, fontsize=11)
+
+
+def reconstruction_figure(path: Path, gt: tuple[np.ndarray, np.ndarray],
+                          patches: list[np.ndarray], recon: tuple[np.ndarray, np.ndarray],
+                          title: str, cd: float | None) -> Path:
+    """Ground truth | touch patches | reconstruction, all in the normalised object frame."""
+    fig = plt.figure(figsize=(13, 4.6))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
+    _mesh_axes(ax, *gt, "#9a9a9a", "ground truth")
+    ax = fig.add_subplot(1, 3, 2, projection="3d")
+    colors = plt.cm.viridis(np.linspace(0, 1, max(1, len(patches))))
+    for pts, c in zip(patches, colors, strict=False):
+        p = pts[:, _AXES]
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=1.5, color=c, depthshade=False)
+    _frame(ax, f"{len(patches)} touch patches")
+    ax = fig.add_subplot(1, 3, 3, projection="3d")
+    label = "reconstruction" + (f" (CD {cd:.4f})" if cd is not None else "")
+    if len(recon[1]):
+        _mesh_axes(ax, *recon, "#3d7fc4", label)
+    else:
+        _frame(ax, "reconstruction: empty mesh")
+    fig.suptitle(title, fontsize=13)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def cd_curve_figure(path: Path, touches: list[int], cds: list[float], title: str,
+                    reference: float | None = 0.005) -> Path:
+    """Chamfer distance (2048 samples) against touches, log scale, with the paper's average."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(touches, cds, "o-", color="#3d7fc4", label="this run")
+    if reference:
+        ax.axhline(reference, color="#c44e3d", ls="--", lw=1,
+                   label=f"TouchSDF paper, mean at 20 touches ({reference})")
+    ax.set_yscale("log")
+    ax.set_xlabel("touches")
+    ax.set_ylabel("Chamfer distance (normalised, 2048 samples)")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

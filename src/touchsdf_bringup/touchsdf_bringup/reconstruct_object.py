@@ -1,0 +1,212 @@
+"""reconstruct_object: one object, N touches, one process, no DDS - the nodes' cores in a loop.
+
+    reconstruct_object --object PATH_OR_SPEC --touches N --seed S --output DIR
+
+Touches the object with the simulated arm (SimSession), turns each contact into a patch
+(PatchPredictor, as perception_node), fits and meshes (Reconstructor, as recon_node), and writes
+DIR/metrics.json and DIR/mesh.obj (in the input mesh's own frame: a mesh file of any size or
+placement is normalised for the model and the result mapped back), plus mesh_normalised.obj.
+Metrics are in the normalised object frame (DESIGN.md): CD with 2048 and 30000 samples, F-scores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_CHECKPOINTS = (1, 5, 10, 20, 40)
+
+
+@dataclass
+class RunResult:
+    """What one reconstruction produced (metrics.json is its dict)."""
+
+    metrics: dict
+    mesh_normalised: tuple[np.ndarray, np.ndarray]
+    patches_world: list[np.ndarray] = field(default_factory=list)
+    curve: list[dict] = field(default_factory=list)
+
+
+def source_frame(spec: str) -> tuple[np.ndarray, float]:
+    """(centre, diagonal) mapping normalised -> the input file's frame (identity for specs)."""
+    path = Path(spec)
+    if not path.is_file():
+        return np.zeros(3), 1.0
+    import trimesh
+    from touchsdf_sim.objects import normalise
+
+    mesh = trimesh.load(path, process=False, force="mesh")
+    _, centre, scale = normalise(np.asarray(mesh.vertices))
+    return np.asarray(centre, dtype=np.float64), float(scale)
+
+
+def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
+        accessible_only: bool = True, arm: str = "xarm6", checkpoints=DEFAULT_CHECKPOINTS,
+        recon_config=None, final_resolution: int | None = None, max_attempts_per_touch: int = 10,
+        model_dir: str | None = None, progress: bool = True) -> RunResult:
+    """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count."""
+    from touchsdf_perception.perception_node import shipped_model_dir
+    from touchsdf_perception.predictor import PatchPredictor
+    from touchsdf_recon.metrics import mesh_metrics
+    from touchsdf_recon.reconstructor import Reconstructor
+    from touchsdf_sim.objects import load_object
+    from touchsdf_sim.session import SimSession
+    from tqdm import tqdm
+
+    started = time.perf_counter()
+    times = {"touch_s": 0.0, "perception_s": 0.0, "fit_s": 0.0, "meshing_s": 0.0,
+             "metrics_s": 0.0}
+    truth = load_object(object_spec)
+    session = SimSession(object_spec, seed=seed, arm=arm, accessible_only=accessible_only)
+    predictor = PatchPredictor(mode, (model_dir or str(shipped_model_dir())) if mode == "cnn"
+                               else None)
+    recon = Reconstructor(recon_config)
+    placement = session.placement
+    recon.set_object(placement.pose, placement.scale)
+    wanted = sorted({c for c in checkpoints if 0 < c < touches} | {touches})
+    result = RunResult(metrics={}, mesh_normalised=(np.zeros((0, 3)), np.zeros((0, 3), int)))
+    attempts, skipped = 0, {}
+    bar = tqdm(total=touches, desc=f"{object_spec}", unit="touch", disable=not progress,
+               leave=False)
+    try:
+        while len(recon.patches) < touches and attempts < touches * max_attempts_per_touch:
+            attempts += 1
+            t0 = time.perf_counter()
+            contact = session.touch()
+            times["touch_s"] += time.perf_counter() - t0
+            if not contact.ok:
+                key = contact.skip_reason.split(" (")[0].split(":")[0]
+                skipped[key] = skipped.get(key, 0) + 1
+                continue
+            t0 = time.perf_counter()
+            patch = predictor.predict(contact.penetration_map[None], contact.sensor_pose[None])[0]
+            times["perception_s"] += time.perf_counter() - t0
+            if len(patch) == 0:
+                skipped["empty patch"] = skipped.get("empty patch", 0) + 1
+                continue
+            try:
+                recon.add_patch(contact.touch_id, patch.points_world, patch.normals_world,
+                                patch.sdf_offsets)
+            except ValueError as err:
+                skipped[str(err)[:40]] = skipped.get(str(err)[:40], 0) + 1
+                continue
+            result.patches_world.append(patch.points_world)
+            bar.update(1)
+            if len(recon.patches) in wanted:
+                t0 = time.perf_counter()
+                fit = recon.fit()
+                times["fit_s"] += time.perf_counter() - t0
+                final = len(recon.patches) == touches
+                t0 = time.perf_counter()
+                mesh = recon.mesh(final_resolution, final=True) if final else recon.mesh()
+                times["meshing_s"] += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                m = mesh_metrics(mesh.vertices, mesh.faces, truth.vertices, truth.faces, seed)
+                times["metrics_s"] += time.perf_counter() - t0
+                result.curve.append({"touches": len(recon.patches), **m, "loss": fit.result.loss,
+                                     "iterations": fit.result.iterations,
+                                     "fit_time_s": fit.result.time_s})
+                result.mesh_normalised = (mesh.vertices, mesh.faces)
+                result.metrics = m
+    finally:
+        bar.close()
+        session.close()
+    if not recon.patches:
+        raise RuntimeError(f"{object_spec}: no touch succeeded in {attempts} attempts "
+                           f"({skipped})")
+    if len(recon.patches) < touches:  # ran out of attempts: fit what there is
+        fit = recon.fit()
+        mesh = recon.mesh(final_resolution, final=True)
+        result.mesh_normalised = (mesh.vertices, mesh.faces)
+        result.metrics = mesh_metrics(mesh.vertices, mesh.faces, truth.vertices, truth.faces,
+                                      seed)
+        result.curve.append({"touches": len(recon.patches), **result.metrics,
+                             "loss": fit.result.loss, "iterations": fit.result.iterations,
+                             "fit_time_s": fit.result.time_s})
+    result.metrics = {
+        "object": truth.object_id, "category": truth.category, "seed": seed, "mode": mode,
+        "accessible_only": accessible_only, "touches_requested": touches,
+        "touches_used": len(recon.patches), "attempts": attempts, "skipped": skipped,
+        **result.metrics, "frame": "normalised object frame (bbox diagonal 1)",
+        "curve": result.curve, "time_s": time.perf_counter() - started,
+        "times": {k: round(v, 3) for k, v in times.items()},
+    }
+    return result
+
+
+def write_outputs(result: RunResult, output: Path, object_spec: str) -> None:
+    from touchsdf_recon.meshing import write_mesh
+
+    output.mkdir(parents=True, exist_ok=True)
+    vertices, faces = result.mesh_normalised
+    if len(faces):
+        centre, scale = source_frame(object_spec)
+        write_mesh(output / "mesh.obj", vertices * scale + centre, faces)
+        write_mesh(output / "mesh_normalised.obj", vertices, faces)
+    tmp = output / f".metrics.json.{os.getpid()}"
+    tmp.write_text(json.dumps(_jsonable(result.metrics), indent=1) + "\n")
+    tmp.replace(output / "metrics.json")  # written last: its presence means the run is complete
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # JSON has no inf/NaN (an empty mesh)
+    if isinstance(value, (np.floating, np.integer)):
+        return _jsonable(value.item())
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="reconstruct_object", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--object", required=True, help="spec (mug:1003, pybullet:duck) or a mesh file")
+    parser.add_argument("--touches", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output", required=True, type=Path)
+    parser.add_argument("--mode", choices=("cnn", "analytic", "flat_disc"), default="cnn",
+                        help="how tactile images become patches (as perception_node)")
+    parser.add_argument("--whole-surface", action="store_true",
+                        help="touch anywhere (floating sensor) instead of arm-accessible regions")
+    parser.add_argument("--arm", default="xarm6")
+    parser.add_argument("--resolution", type=int, default=None, help="final mesh grid (256)")
+    parser.add_argument("--recon-config", default=None, help="recon YAML (default: shipped)")
+    parser.add_argument("--model-dir", default=None, help="CNN folder (default: shipped)")
+    args = parser.parse_args(argv)
+    if args.touches < 1:
+        print("reconstruct_object: error: --touches must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        from touchsdf_recon.reconstructor import ReconConfig
+
+        config = ReconConfig.from_yaml(args.recon_config)
+        result = run(args.object, args.touches, args.seed, mode=args.mode,
+                     accessible_only=not args.whole_surface,
+                     arm="none" if args.whole_surface else args.arm, recon_config=config,
+                     final_resolution=args.resolution, model_dir=args.model_dir)
+        write_outputs(result, args.output, args.object)
+    except (ValueError, RuntimeError, OSError) as err:
+        print(f"reconstruct_object: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    m = result.metrics
+    cd = m.get("chamfer_distance")
+    print(f"{m['object']}: {m['touches_used']} touches, CD {cd:.5f} (2048), "
+          f"{m['chamfer_distance_30k']:.5f} (30k), F@1% {m['fscore_1pct']:.3f}, "
+          f"{m['time_s']:.1f} s -> {args.output}/metrics.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+# Reconstruction core (recon_node, reconstruct_object): how touches are fitted and meshed.
+# Units: the normalised object frame (bounding box centred, diagonal 1, SDF domain [-1, 1]^3);
+# world metres / scale = normalised units (scale 0.2 by default: 1 mm = 0.005).
+model_dir: ""              # empty: the shipped models/deepsdf_cpu (decoder.pt, latents.pt, card.json)
+num_threads: 2             # torch intra-op threads
+
+patches:
+  offsets: [0.01, -0.01]   # free-space samples p + eps*n (target SDF eps) added per surface point
+  max_points_per_patch: 500  # surface points kept per touch
+  max_outside_fraction: 0.05 # a patch with more points outside the box is rejected (bad pose?)
+  box_half_extent: 1.0
+  seed: 0
+
+latent_fit:                # test-time optimisation (appendix E), tuned for 2 CPU cores
+  lr: 5.0e-3
+  max_iterations: 300      # cold start from the mean training latent
+  max_iterations_warm: 100 # warm start from the previous touch's latent
+  clamp: 0.1
+  reg_weight: 1.0e-4
+  init: mean
+  scheduler: plateau
+  lr_factor: 0.5
+  lr_patience: 2
+  points_per_iteration: 4096
+  bf16: true
+  window: 20
+  tol: 0.01                # stop when a window improves the loss by less than 1 %
+  min_iterations: 60
+  seed: 0
+
+live_meshing:              # meshes published after every fit
+  resolution: 128
+  coarse_resolution: 16
+  mode: coarse_to_fine
+  bf16: true
+
+final_meshing:             # the `reconstruct` service and reconstruct_object
+  resolution: 256
+  coarse_resolution: 32
+  mode: coarse_to_fine
+  bf16: true

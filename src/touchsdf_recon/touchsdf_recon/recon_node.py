@@ -1,0 +1,315 @@
+"""recon_node: LocalSurface patches in, DeepSDF reconstructions out.
+
+The subscription callbacks only validate and queue; a fit worker takes every patch that arrived
+since the last fit (coalescing bursts into one fit), warm-starts the latent, meshes at the live
+resolution and publishes `reconstruction` (+ `mesh_marker`). Services: `reset` (std_srvs/Trigger)
+and `reconstruct` (final mesh at a requested resolution, optionally written to a file).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import ColorRGBA
+from std_srvs.srv import Trigger
+from touchsdf_msgs_py import arrays_to_mesh, pointcloud2_to_array, pose_to_matrix
+from touchsdf_msgs_py import topics as contract
+from touchsdf_msgs_py.node_health import NodeHealth
+from visualization_msgs.msg import Marker
+
+from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
+from touchsdf_msgs.srv import Reconstruct
+
+POINT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
+
+
+def load_ground_truth(uri: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, faces) of a file:// mesh in the normalised frame; None when no URI."""
+    if not uri:
+        return None
+    import trimesh
+
+    path = Path(uri.removeprefix("file://"))
+    try:
+        mesh = trimesh.load(path, process=False, force="mesh")
+    except Exception as err:
+        raise ValueError(f"cannot read ground-truth mesh {path}: {err}") from err
+    return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+
+
+class ReconNode(Node):
+    def __init__(self) -> None:
+        super().__init__("recon_node")
+        from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+
+        self.declare_parameter("config", "", ParameterDescriptor(
+            description="reconstruction YAML (empty: the shipped config/recon.yaml)",
+            read_only=True))
+        self.declare_parameter("model_dir", "", ParameterDescriptor(
+            description="DeepSDF model folder (empty: the config's, i.e. the shipped model)",
+            read_only=True))
+        self.declare_parameter("frame_id", "world", ParameterDescriptor(
+            description="the only frame accepted for patches (and the output frame)",
+            read_only=True))
+        self.declare_parameter("publish_marker", True, ParameterDescriptor(
+            description="also publish mesh_marker (TRIANGLE_LIST) for RViz/Foxglove"))
+        path = self.get_parameter("config").value or None
+        config = ReconConfig.from_yaml(path)
+        if self.get_parameter("model_dir").value:
+            import dataclasses
+
+            config = dataclasses.replace(config, model_dir=self.get_parameter("model_dir").value)
+        self.recon = Reconstructor(config)
+        self.frame_id = self.get_parameter("frame_id").value
+        self.health = NodeHealth(self, "touchsdf_recon")
+        self.object: ObjectInfo | None = None
+        self.ground_truth: tuple[np.ndarray, np.ndarray] | None = None
+        self._incoming: deque[LocalSurface] = deque()  # validated, not yet in the reconstructor
+        self._cv = threading.Condition()
+        self._state = threading.Lock()  # the reconstructor (worker and services)
+        self._stop = False
+        self._reset_requested = False
+
+        self.reconstruction_pub = self.create_publisher(Reconstruction, contract.RECONSTRUCTION,
+                                                        contract.RECONSTRUCTION_QOS)
+        self.marker_pub = self.create_publisher(Marker, contract.MESH_MARKER,
+                                                contract.MESH_MARKER_QOS)
+        inputs = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(LocalSurface, contract.LOCAL_SURFACE, self._on_patch,
+                                 contract.LOCAL_SURFACE_QOS, callback_group=inputs)
+        self.create_subscription(ObjectInfo, contract.OBJECT, self._on_object,
+                                 contract.OBJECT_QOS, callback_group=inputs)
+        services = ReentrantCallbackGroup()
+        self.create_service(Trigger, "reset", self._on_reset, callback_group=services)
+        self.create_service(Reconstruct, "reconstruct", self._on_reconstruct,
+                            callback_group=services)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._worker = threading.Thread(target=self._work, name="fit", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"model {config.resolved_model_dir()} (latent {self.recon.mean_latent.numel()}), "
+            f"live meshes at {config.live_meshing.resolution}^3")
+
+    # ------------------------------------------------------------------------------ inputs
+    def _on_object(self, msg: ObjectInfo) -> None:
+        try:
+            pose = pose_to_matrix(msg.pose)
+            if not (msg.scale > 0 and math.isfinite(msg.scale)):
+                raise ValueError(f"scale must be > 0, got {msg.scale}")
+            if msg.header.frame_id != self.frame_id:
+                raise ValueError(f"frame '{msg.header.frame_id}', expected '{self.frame_id}'")
+            truth = load_ground_truth(msg.mesh_uri)
+        except ValueError as err:
+            self.health.reject("bad_object", str(err))
+            return
+        with self._state:
+            self.object, self.ground_truth = msg, truth
+            self.recon.set_object(pose, msg.scale)
+        self.health.count("objects")
+        self.get_logger().info(f"object {msg.object_id} (scale {msg.scale:.3f}); "
+                               + ("ground truth known" if truth else "no ground truth"))
+        with self._cv:
+            self._cv.notify()
+
+    def _on_patch(self, msg: LocalSurface) -> None:
+        self.health.count("received")
+        if msg.header.frame_id != self.frame_id:
+            self.health.reject("unknown_frame", f"frame '{msg.header.frame_id}', expected "
+                               f"'{self.frame_id}'")
+            return
+        try:
+            pointcloud2_to_array(msg.points, POINT_FIELDS)  # validate now, convert again later
+        except ValueError as err:
+            self.health.reject("bad_points", str(err))
+            return
+        with self._cv:
+            self._incoming.append(msg)
+            self._cv.notify()
+
+    # ------------------------------------------------------------------------------ worker
+    def _absorb(self) -> int:
+        """Move queued patches of the current object into the reconstructor; returns how many."""
+        added = 0
+        with self._cv:
+            waiting, self._incoming = list(self._incoming), deque()
+        keep_waiting = []
+        for msg in waiting:
+            if self.object is None:
+                keep_waiting.append(msg)  # the ObjectInfo (transient local) is on its way
+                continue
+            if msg.object_id != self.object.object_id:
+                self.health.reject("unknown_object", f"patch for '{msg.object_id}', the session "
+                                   f"is '{self.object.object_id}'")
+                continue
+            if msg.touch_id in self.recon.patches:
+                self.health.reject("duplicate_touch_id", f"touch {msg.touch_id} again")
+                continue
+            cloud = pointcloud2_to_array(msg.points, POINT_FIELDS)
+            names = [f.name for f in msg.points.fields]
+            sdf = pointcloud2_to_array(msg.points, ("sdf",))[:, 0] if "sdf" in names else None
+            try:
+                self.recon.add_patch(msg.touch_id, cloud[:, :3], cloud[:, 3:], sdf)
+            except ValueError as err:
+                self.health.reject("implausible_points", str(err))
+                continue
+            added += 1
+        if keep_waiting:
+            with self._cv:
+                self._incoming.extendleft(reversed(keep_waiting))
+        return added
+
+    def _work(self) -> None:
+        while True:
+            with self._cv:
+                self._cv.wait_for(lambda: self._stop or (self._incoming and self.object))
+                if self._stop:
+                    return
+            with self._state:
+                added = self._absorb()
+                if not added:
+                    continue
+                if added > 1:
+                    self.health.count("coalesced", added - 1)
+                try:
+                    self._fit_and_publish()
+                except Exception as err:  # keep serving; the next touch refits
+                    self.health.reject("fit_error", repr(err))
+
+    def _fit_and_publish(self) -> Reconstruction:
+        fit = self.recon.fit()
+        mesh = self.recon.mesh()
+        msg = self._message(fit, mesh)
+        self.reconstruction_pub.publish(msg)
+        if self.get_parameter("publish_marker").value:
+            self.marker_pub.publish(self._marker(msg))
+        self.health.count("fits")
+        self.health.gauge("fit_time_s", fit.result.time_s)
+        self.health.gauge("meshing_time_s", mesh.time_s)
+        self.get_logger().info(
+            f"{fit.num_touches} touches: loss {fit.result.loss:.4f} in {fit.result.iterations} "
+            f"iterations, {fit.result.time_s:.2f} s fit + {mesh.time_s:.2f} s mesh"
+            + (f", CD {msg.chamfer_distance:.5f}" if math.isfinite(msg.chamfer_distance) else ""))
+        return msg
+
+    def _message(self, fit, mesh, resolution: int | None = None) -> Reconstruction:
+        from touchsdf_recon.metrics import mesh_metrics
+
+        msg = Reconstruction(object_id=self.object.object_id, num_touches=fit.num_touches,
+                             touch_ids=[int(t) for t in fit.touch_ids],
+                             latent=fit.result.latent.numpy().astype(np.float32).tolist(),
+                             loss=float(fit.result.loss), iterations=fit.result.iterations,
+                             optimisation_time=float(fit.result.time_s),
+                             meshing_time=float(mesh.time_s),
+                             mesh_resolution=int(resolution
+                                                 or self.recon.config.live_meshing.resolution),
+                             chamfer_distance=math.nan, fscore_1pct=math.nan)
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        if not mesh.empty:
+            msg.mesh = arrays_to_mesh(self.recon.to_world(mesh.vertices), mesh.faces)
+            if self.ground_truth is not None:
+                metrics = mesh_metrics(mesh.vertices, mesh.faces, *self.ground_truth)
+                msg.chamfer_distance = float(metrics["chamfer_distance"])
+                msg.fscore_1pct = float(metrics["fscore_1pct"])
+        return msg
+
+    def _marker(self, msg: Reconstruction) -> Marker:
+        marker = Marker(ns="touchsdf", id=0, type=Marker.TRIANGLE_LIST, action=Marker.ADD)
+        marker.header = msg.header
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = marker.scale.y = marker.scale.z = 1.0
+        marker.color = ColorRGBA(r=0.3, g=0.6, b=0.9, a=1.0)
+        vertices = msg.mesh.vertices
+        marker.points = [Point(x=vertices[i].x, y=vertices[i].y, z=vertices[i].z)
+                         for tri in msg.mesh.triangles for i in tri.vertex_indices]
+        return marker
+
+    # ------------------------------------------------------------------------------ services
+    def _on_reset(self, _request, response: Trigger.Response) -> Trigger.Response:
+        with self._state:
+            dropped = len(self.recon.patches)
+            self.recon.reset()
+        with self._cv:
+            queued = len(self._incoming)
+            self._incoming.clear()
+        response.success = True
+        response.message = f"cleared {dropped} stored and {queued} queued touches"
+        self.get_logger().warning(f"reset: {response.message}")
+        return response
+
+    def _on_reconstruct(self, request: Reconstruct.Request,
+                        response: Reconstruct.Response) -> Reconstruct.Response:
+        from touchsdf_recon.meshing import write_mesh
+
+        with self._state:
+            if self.recon.last_fit is None:
+                response.success, response.message = False, "no touches fitted yet"
+                return response
+            fit = self.recon.last_fit
+            try:
+                mesh = self.recon.mesh(request.resolution or None, final=True)
+            except ValueError as err:
+                response.success, response.message = False, str(err)
+                return response
+            response.reconstruction = self._message(
+                fit, mesh, request.resolution or self.recon.config.final_meshing.resolution)
+            world = self.recon.to_world(mesh.vertices)
+        response.success = not mesh.empty
+        response.message = mesh.message or f"{len(mesh.faces)} faces"
+        if request.output_path and not mesh.empty:
+            try:
+                write_mesh(request.output_path, world, mesh.faces)
+                response.message += f", written to {request.output_path}"
+            except (OSError, ValueError) as err:
+                response.success, response.message = False, f"cannot write mesh: {err}"
+        return response
+
+    # ------------------------------------------------------------------------------ lifetime
+    def _publish_diagnostics(self) -> None:
+        with self._cv:
+            self.health.gauge("queue_depth", len(self._incoming))
+        self.health.gauge("touches", len(self.recon.patches))
+        self.health.publish_diagnostics()
+
+    def stop(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._worker.join(timeout=30.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    try:
+        node = ReconNode()
+    except ValueError as err:  # missing/corrupt model or config: one line, non-zero exit
+        print(f"recon_node: error: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=3)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,212 @@
+"""Touches in, mesh out: the reconstruction core shared by recon_node and reconstruct_object.
+
+Accumulates local surface patches (world frame), maps them into the normalised object frame with the
+object's placement (world = pose * (scale * normalised)), adds free-space samples along the normals,
+fits the latent code of the frozen DeepSDF decoder (warm-started from the previous fit when a touch
+arrives) and meshes the result with coarse-to-fine marching cubes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
+from touchsdf_recon.latent_fit import FitConfig, FitResult, fit_latent
+from touchsdf_recon.meshing import MeshingConfig, MeshResult, mesh_decoder, transform_vertices
+
+MODEL_NAME = "deepsdf_cpu"
+
+
+def package_path(*parts: str) -> Path:
+    """A file shipped with touchsdf_recon (source tree first, then the ament share directory)."""
+    here = Path(__file__).resolve().parent.parent.joinpath(*parts)
+    if here.exists():
+        return here
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("touchsdf_recon")).joinpath(*parts)
+
+
+@dataclass(frozen=True)
+class PatchSampling:
+    """How patch points become SDF fit samples (normalised frame units)."""
+
+    offsets: tuple[float, ...] = (0.01, -0.01)  # extra samples at p + eps*n with target SDF eps
+    max_points_per_patch: int = 500  # surface points kept per touch (random subset beyond)
+    max_outside_fraction: float = 0.05  # reject a patch with more points outside the box
+    box_half_extent: float = 1.0  # the normalised SDF domain is [-1, 1]^3
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class ReconConfig:
+    """Everything the reconstruction core needs besides the model (config/recon.yaml)."""
+
+    model_dir: str = ""  # empty: the shipped models/deepsdf_cpu
+    fit: FitConfig = field(default_factory=FitConfig)
+    patches: PatchSampling = field(default_factory=PatchSampling)
+    live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
+    final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
+    num_threads: int = 2
+
+    @staticmethod
+    def from_yaml(path: str | os.PathLike | None = None) -> ReconConfig:
+        path = package_path("config", "recon.yaml") if path is None else Path(path)
+        data = dict(load_yaml(path))
+        where = str(path)
+        sections = {
+            "fit": (FitConfig, data.pop("latent_fit", {})),
+            "patches": (PatchSampling, data.pop("patches", {})),
+            "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
+            "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
+        }
+        base = dataclass_from_dict(ReconConfig, data, where)
+        return dataclasses.replace(base, **{
+            name: dataclass_from_dict(cls, values, f"{where}:{name}")
+            for name, (cls, values) in sections.items()})
+
+    def resolved_model_dir(self) -> Path:
+        return Path(self.model_dir) if self.model_dir else package_path("models", MODEL_NAME)
+
+
+@dataclass
+class Patch:
+    touch_id: int
+    points: np.ndarray  # (N, 3) normalised frame
+    normals: np.ndarray  # (N, 3) unit, normalised frame
+    sdf: np.ndarray  # (N,) normalised units (0 on the surface)
+
+
+@dataclass
+class Fit:
+    """One fit's outcome, with what it took."""
+
+    result: FitResult
+    num_touches: int
+    touch_ids: list[int]
+    num_samples: int
+
+
+class Reconstructor:
+    """Patch accumulator + latent fit + meshing for one object placement."""
+
+    def __init__(self, config: ReconConfig | None = None) -> None:
+        from touchsdf_recon.model_io import load_decoder, load_latents
+
+        self.config = config or ReconConfig.from_yaml()
+        torch.set_num_threads(self.config.num_threads)
+        model_dir = self.config.resolved_model_dir()
+        self.decoder, self.card = load_decoder(model_dir)
+        latents, self.training_object_ids = load_latents(model_dir)
+        self.training_latents = latents
+        self.mean_latent = latents.mean(dim=0)
+        self._rng = np.random.default_rng(self.config.patches.seed)
+        self.pose = np.eye(4)
+        self.scale = 1.0
+        self.patches: dict[int, Patch] = {}
+        self.latent: torch.Tensor | None = None
+        self.last_fit: Fit | None = None
+
+    # ------------------------------------------------------------------------------ state
+    def set_object(self, pose: np.ndarray, scale: float) -> None:
+        """Placement of the normalised frame in the world; clears patches and the fit."""
+        if not scale > 0:
+            raise ValueError(f"object scale must be > 0, got {scale}")
+        self.pose, self.scale = np.asarray(pose, dtype=np.float64), float(scale)
+        self.reset()
+
+    def reset(self) -> None:
+        self.patches.clear()
+        self.latent, self.last_fit = None, None
+
+    @property
+    def touch_ids(self) -> list[int]:
+        return sorted(self.patches)
+
+    def to_normalised(self, points_world: np.ndarray) -> np.ndarray:
+        R, t = self.pose[:3, :3], self.pose[:3, 3]
+        return (np.asarray(points_world, dtype=np.float64) - t) @ R / self.scale
+
+    def add_patch(self, touch_id: int, points_world: np.ndarray, normals_world: np.ndarray,
+                  sdf_world: np.ndarray | None = None) -> int:
+        """Store one touch's patch; returns points kept. ValueError when it cannot be the object."""
+        if touch_id in self.patches:
+            raise ValueError(f"touch {touch_id} is already in the session")
+        pts = self.to_normalised(points_world)
+        nrm = np.asarray(normals_world, dtype=np.float64) @ self.pose[:3, :3]
+        sdf = (np.zeros(len(pts)) if sdf_world is None
+               else np.asarray(sdf_world, dtype=np.float64) / self.scale)
+        if len(pts) == 0:
+            raise ValueError(f"touch {touch_id} has no points")
+        cfg = self.config.patches
+        outside = np.abs(pts).max(axis=1) > cfg.box_half_extent
+        if outside.mean() > cfg.max_outside_fraction:
+            raise ValueError(
+                f"touch {touch_id}: {outside.mean():.0%} of its points lie outside the object's "
+                f"normalised box [-{cfg.box_half_extent}, {cfg.box_half_extent}]^3 (wrong object "
+                "pose or scale?)")
+        keep = ~outside
+        pts, nrm, sdf = pts[keep], nrm[keep], sdf[keep]
+        surface = np.flatnonzero(sdf == 0)
+        if len(surface) > cfg.max_points_per_patch:
+            chosen = self._rng.choice(surface, cfg.max_points_per_patch, replace=False)
+            pts_keep = np.concatenate([chosen, np.flatnonzero(sdf != 0)])
+            pts, nrm, sdf = pts[pts_keep], nrm[pts_keep], sdf[pts_keep]
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+        self.patches[touch_id] = Patch(touch_id, pts, nrm, sdf)
+        return len(pts)
+
+    def fit_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """All stored points plus the configured along-normal offsets, with target SDFs."""
+        pts = np.concatenate([p.points for p in self.patches.values()])
+        nrm = np.concatenate([p.normals for p in self.patches.values()])
+        sdf = np.concatenate([p.sdf for p in self.patches.values()])
+        surface = sdf == 0
+        extra_p = [pts + eps * nrm for eps in self.config.patches.offsets]
+        extra_s = [sdf + eps for eps in self.config.patches.offsets]
+        # offsets only from surface points: given off-surface samples already carry their own
+        extra_p = [e[surface] for e in extra_p]
+        extra_s = [e[surface] for e in extra_s]
+        return (np.concatenate([pts, *extra_p]).astype(np.float32),
+                np.concatenate([sdf, *extra_s]).astype(np.float32))
+
+    # ------------------------------------------------------------------------------ fitting
+    def fit(self, warm_start: bool = True) -> Fit:
+        """Fit the latent to every stored patch (warm from the last fit unless told otherwise)."""
+        if not self.patches:
+            raise ValueError("no touches to fit")
+        points, sdf = self.fit_samples()
+        init = self.latent if (warm_start and self.latent is not None) else None
+        result = fit_latent(self.decoder, points, sdf, self.config.fit,
+                            mean_latent=self.mean_latent, init_latent=init)
+        self.latent = result.latent
+        self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
+        return self.last_fit
+
+    def mesh(self, resolution: int | None = None, final: bool = False) -> MeshResult:
+        """Mesh of the current latent in the normalised frame (live or final settings)."""
+        if self.latent is None:
+            raise ValueError("nothing fitted yet")
+        config = self.config.final_meshing if final else self.config.live_meshing
+        if resolution:
+            config = dataclasses.replace(config, resolution=int(resolution),
+                                         coarse_resolution=min(config.coarse_resolution,
+                                                               int(resolution)))
+        return mesh_decoder(self.decoder, self.latent, config)
+
+    def to_world(self, vertices: np.ndarray) -> np.ndarray:
+        return transform_vertices(vertices, self.pose, self.scale) if len(vertices) else vertices
+
+
+def timed(fn, *args, **kwargs):
+    """(result, seconds) of one call."""
+    started = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - started
