@@ -5,6 +5,7 @@ SHELL := /bin/bash
 RUN := source env.sh &&
 PYTEST_ARGS ?=
 OUT ?= out
+DEMO_ARGS ?=
 
 .PHONY: help setup build test test-fast lint demo bench clean distclean
 
@@ -26,10 +27,7 @@ lint: setup  ## ruff over the whole tree
 	@$(RUN) ruff check src tests benchmarks tools
 
 demo: setup  ## the main job: the graph over DDS on an unseen object, 20 touches, results in $(OUT)/
-	@$(RUN) ros2_run() { "install/$$1/lib/$$1/$$2" "$${@:3}"; }; \
-	  if [ -x install/touchsdf_bringup/lib/touchsdf_bringup/demo ]; then \
-	    ros2_run touchsdf_bringup demo --output $(OUT); \
-	  else echo "make demo: the running graph (issue 'running graph') is not built yet" >&2; exit 2; fi
+	@$(RUN) install/touchsdf_bringup/lib/touchsdf_bringup/bringup --output $(OUT) $(DEMO_ARGS)
 
 bench: setup  ## run every benchmark and write docs/benchmarks.md
 	@$(RUN) for b in benchmarks/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
