@@ -1,0 +1,413 @@
+"""The object library: every object a touch session can use, as one watertight normalised mesh.
+
+Sources, by spec string:
+  ``"mug:17"``                         procedural instance (category:instance, see procedural.py)
+  ``"file:/abs/model.obj"`` or a path  any mesh trimesh reads (OBJ/STL/PLY/GLB/OFF)
+  ``"pybullet:duck"``                  reference meshes shipped in pybullet_data (PYBULLET_MESHES)
+  ``"shapenet:<root>/<synset>/<id>"``  ShapeNetCore v2: <that dir>/models/model_normalized.obj
+
+Every object comes out the same way: watertight, edge- and vertex-manifold, faces wound outward,
+at most ``max_faces`` faces, in the normalised object frame of ShapeNetCore v2 (bounding box centred
+at the origin with diagonal 1, +Y up). Meshes that are not watertight are rebuilt with
+point-cloud-utils' Manifold and flagged ``repaired``. The simulator works with +Z up:
+``y_up_to_z_up()`` is the one place that convention change lives.
+
+Project split convention (configured elsewhere, repeated here for readers): procedural instances
+0..499 train, 500..999 validate, 1000 and above are unseen test objects.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .procedural import CATEGORIES, ProceduralConfig, procedural_mesh
+
+__all__ = [
+    "CATEGORIES", "PYBULLET_MESHES", "SHAPENET_SYNSETS", "ObjectMesh", "count_components",
+    "decimate_watertight",
+    "is_watertight", "list_shapenet", "load_object", "mesh_file_object", "normalise",
+    "procedural_object", "save_obj", "y_up_to_z_up",
+]
+
+logger = logging.getLogger(__name__)
+
+# The paper's six categories in ShapeNetCore v2 (synset ids are the directory names).
+SHAPENET_SYNSETS: dict[str, str] = {
+    "bowl": "02880940", "bottle": "02876657", "camera": "02942699",
+    "jar": "03593526", "guitar": "03467517", "mug": "03797390",
+}
+
+# Clean meshes in pybullet_data: name -> (path inside pybullet_data, the file's up axis, category).
+# Left out: duck_vhacd/lego_vhacd (convex decompositions), objects/mug.obj (open visual mesh;
+# mug_col.obj is its closed collision twin), random_urdfs (blocks).
+PYBULLET_MESHES: dict[str, tuple[str, str, str]] = {
+    "duck": ("duck.obj", "y", "unknown"),
+    "bunny": ("bunny.obj", "y", "unknown"),
+    "mug": ("objects/mug_col.obj", "z", "mug"),
+    "torus": ("torus/torus_textured.obj", "y", "unknown"),
+    "teddy": ("teddy2_VHACD_CHs.obj", "y", "unknown"),  # 15 overlapping hulls: gets repaired
+    "sphere": ("sphere_smooth.obj", "y", "unknown"),
+    "soccerball": ("soccerball.obj", "y", "unknown"),
+}
+
+_PROCEDURAL_SPEC = re.compile(r"^([A-Za-z_]+):(\S+)$")
+_MANIFOLD_SEED = 0  # fixed seed: repairs are deterministic
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class ObjectMesh:
+    """A watertight object mesh in the normalised object frame (arrays are read-only).
+
+    ``eq=False``: meshes compare by identity; compare arrays explicitly when needed.
+    """
+
+    vertices: np.ndarray  # (V,3) float64, normalised frame (bbox centred at 0, diagonal 1), +Y up
+    faces: np.ndarray  # (F,3) int64, outward (counter-clockwise) winding
+    object_id: str  # canonical spec, e.g. "mug:17", "file:/abs/path.obj", "pybullet:duck"
+    category: str  # one of CATEGORIES or "unknown"
+    repaired: bool = False  # True when the source mesh had to be made watertight
+
+    def __post_init__(self) -> None:
+        v = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        f = np.ascontiguousarray(self.faces, dtype=np.int64)
+        if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
+            raise ValueError(f"{self.object_id}: vertices must be (V,3) and faces (F,3), "
+                             f"got {v.shape} and {f.shape}")
+        if self.category not in CATEGORIES and self.category != "unknown":
+            raise ValueError(f"{self.object_id}: category {self.category!r} is not one of "
+                             f"{CATEGORIES} or 'unknown'")
+        v.setflags(write=False)
+        f.setflags(write=False)
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "faces", f)
+
+    def __repr__(self) -> str:
+        return (f"ObjectMesh({self.object_id!r}, category={self.category!r}, "
+                f"vertices={len(self.vertices)}, faces={len(self.faces)}, "
+                f"repaired={self.repaired})")
+
+
+def y_up_to_z_up() -> np.ndarray:
+    """Rotation (3x3) from the object frame (+Y up, ShapeNet) to the simulator's (+Z up).
+
+    A +90 degree turn about X: +Y -> +Z and +Z (ShapeNet's front) -> -Y. Its transpose goes back.
+    """
+    return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def _check_vertices(vertices: np.ndarray) -> np.ndarray:
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise ValueError(f"vertices must be a non-empty (V,3) array, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError("vertices contain NaN or infinite values")
+    return v
+
+
+def _check_faces(faces: np.ndarray, num_vertices: int) -> np.ndarray:
+    f = np.asarray(faces)
+    if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer):
+        raise ValueError(f"faces must be an integer (F,3) array, got {f.dtype} {f.shape}")
+    if f.size and (f.min() < 0 or f.max() >= num_vertices):
+        raise ValueError(f"face indices must lie in [0, {num_vertices}), got "
+                         f"[{f.min()}, {f.max()}]")
+    return f.astype(np.int64)
+
+
+def normalise(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """ShapeNetCore v2 normalisation: bounding box centred at the origin with diagonal 1.
+
+    Returns (normalised, centre, scale) with ``original = normalised * scale + centre``.
+    """
+    v = _check_vertices(vertices)
+    lower, upper = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lower + upper)
+    scale = float(np.linalg.norm(upper - lower))
+    if scale <= 0.0:
+        raise ValueError("cannot normalise: all vertices coincide (bounding box diagonal is 0)")
+    return (v - centre) / scale, centre, scale
+
+
+def is_watertight(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """True when the mesh is closed, edge-manifold and consistently oriented.
+
+    That is: no face repeats a vertex, every undirected edge belongs to exactly two faces and every
+    directed edge to exactly one (so neighbouring faces wind the same way).
+    """
+    f = _check_faces(faces, len(np.asarray(vertices)))
+    if len(f) == 0:
+        return False
+    if np.any((f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])):
+        return False
+    directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = int(f.max()) + 1
+    keys = directed[:, 0] * n + directed[:, 1]
+    if len(np.unique(keys)) != len(keys):  # a directed edge twice: flipped face or non-manifold
+        return False
+    reverse = np.sort(directed[:, 1] * n + directed[:, 0])
+    return bool(np.array_equal(np.sort(keys), reverse))  # every edge has its opposite twin
+
+
+def _is_closed_manifold(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Watertight and vertex-manifold (no two surface sheets meeting at a single vertex)."""
+    import igl
+
+    if not is_watertight(vertices, faces):
+        return False
+    return bool(np.all(igl.is_vertex_manifold(faces.astype(np.int64))))
+
+
+def _euler_characteristic(faces: np.ndarray) -> int:
+    """V - E + F of a closed mesh (E = 3F/2), using only referenced vertices."""
+    return len(np.unique(faces)) - 3 * len(faces) // 2 + len(faces)
+
+
+def count_components(faces: np.ndarray) -> int:
+    """Number of edge-connected pieces of a triangle mesh."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = np.asarray(faces, dtype=np.int64)
+    n = int(f.max()) + 1 if f.size else 0
+    edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    used = np.zeros(n, dtype=bool)
+    used[f.ravel()] = True
+    labels = connected_components(graph, directed=False)[1]
+    return len(np.unique(labels[used]))
+
+
+def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def _compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop unreferenced vertices and renumber faces (keeps vertex order)."""
+    used = np.unique(faces)
+    remap = np.full(len(vertices), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return np.ascontiguousarray(vertices[used]), remap[faces]
+
+
+def decimate_watertight(vertices: np.ndarray, faces: np.ndarray, max_faces: int,
+                        method: str = "qslim") -> tuple[np.ndarray, np.ndarray]:
+    """Edge-collapse a closed manifold mesh to at most ``max_faces`` faces, keeping it so.
+
+    ``method``: "qslim" (libigl quadric error; on procedural meshes 2-4x smaller worst surface
+    error than shortest-edge, at 3x its time) or "shortest_edge" (libigl midpoint collapse). The
+    other method is the fallback; a result is accepted only when it is still closed, manifold and
+    of the same Euler characteristic (no handle pinched shut).
+    """
+    import igl
+
+    methods = {"qslim": igl.qslim, "shortest_edge": igl.decimate}
+    if method not in methods:
+        raise ValueError(f"decimation method must be one of {sorted(methods)}, got {method!r}")
+    f = _check_faces(faces, len(vertices))
+    if len(f) <= max_faces:
+        return np.asarray(vertices, dtype=np.float64), f
+    chi = _euler_characteristic(f)
+    v64 = np.asarray(vertices, dtype=np.float64)
+    order = [method] + [m for m in methods if m != method]
+    for name in order:
+        out_v, out_f, _, _ = methods[name](v64, f.astype(np.int32), int(max_faces))
+        out_v, out_f = _compact(np.asarray(out_v), np.asarray(out_f, dtype=np.int64))
+        if (len(out_f) <= max_faces and _is_closed_manifold(out_v, out_f)
+                and _euler_characteristic(out_f) == chi):
+            return out_v, out_f
+        logger.debug("%s did not keep the mesh closed and manifold", name)
+    raise ValueError(f"cannot decimate the mesh from {len(f)} to {max_faces} faces while keeping "
+                     "it watertight; raise max_faces")
+
+
+def _finish(vertices: np.ndarray, faces: np.ndarray, max_faces: int, object_id: str,
+            category: str, repaired: bool, decimation: str = "qslim") -> ObjectMesh:
+    """Decimate, verify, orient outward and normalise a closed mesh into an ObjectMesh."""
+    vertices, faces = decimate_watertight(vertices, faces, max_faces, decimation)
+    if not _is_closed_manifold(vertices, faces):
+        raise ValueError(f"{object_id}: mesh is not a closed manifold after processing")
+    if _signed_volume(vertices, faces) < 0.0:
+        faces = faces[:, ::-1]
+    normalised, _, _ = normalise(vertices)
+    return ObjectMesh(normalised, faces, object_id, category, repaired)
+
+
+def _check_max_faces(max_faces: int) -> int:
+    if isinstance(max_faces, bool) or not isinstance(max_faces, (int, np.integer)) or max_faces < 4:
+        raise ValueError(f"max_faces must be an integer >= 4, got {max_faces!r}")
+    return int(max_faces)
+
+
+def procedural_object(category: str, instance: int, max_faces: int = 10000,
+                      config: ProceduralConfig | None = None) -> ObjectMesh:
+    """A procedural instance of one of CATEGORIES, e.g. ("mug", 17) -> object_id "mug:17"."""
+    max_faces = _check_max_faces(max_faces)
+    config = config or ProceduralConfig()
+    vertices, faces, _ = procedural_mesh(category, instance, max_faces, config)
+    return _finish(vertices, faces, max_faces, f"{category}:{int(instance)}", category, False,
+                   config.meshing.decimation)
+
+
+def _read_mesh(path: Path, spec: str) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and faces of a mesh file, all geometry of a scene concatenated."""
+    import trimesh
+
+    if not path.is_file():
+        problem = "is not a file" if path.exists() else "does not exist"
+        raise ValueError(f"{spec}: mesh file {path} {problem}")
+    try:
+        mesh = trimesh.load(path, force="mesh", skip_materials=True)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise ValueError(f"{spec}: cannot read mesh file {path}: {exc}") from exc
+    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
+    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    if len(faces) == 0 or len(vertices) == 0:
+        raise ValueError(f"{spec}: mesh file {path} contains no triangles")
+    if not np.all(np.isfinite(vertices)):
+        raise ValueError(f"{spec}: mesh file {path} has NaN or infinite vertex coordinates")
+    return vertices, faces
+
+
+def _make_closed(vertices: np.ndarray, faces: np.ndarray, spec: str, repair_resolution: int
+                 ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The mesh as one closed manifold: as read, with coincident vertices welded, or rebuilt.
+
+    Several closed pieces (convex decompositions such as pybullet's teddy) are rebuilt too: their
+    overlapping inner walls are not part of the touchable surface.
+    """
+    import point_cloud_utils as pcu
+    import trimesh
+
+    bad = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    v, f = _compact(vertices, faces[~bad])
+    if len(f) and _is_closed_manifold(v, f) and count_components(f) == 1:
+        return v, f, False
+    # Seams (UV or normal splits) leave coincident but distinct vertices: weld by position.
+    welded = trimesh.Trimesh(v, f, process=False)
+    welded.merge_vertices(merge_tex=True, merge_norm=True)
+    welded.update_faces(welded.nondegenerate_faces())
+    welded.update_faces(welded.unique_faces())
+    wv, wf = _compact(np.asarray(welded.vertices), np.asarray(welded.faces, dtype=np.int64))
+    if len(wf) and _is_closed_manifold(wv, wf) and count_components(wf) == 1:
+        return wv, wf, False
+    rv, rf = pcu.make_mesh_watertight(v, f.astype(np.int32), resolution=repair_resolution,
+                                      seed=_MANIFOLD_SEED)
+    rv, rf = _compact(np.asarray(rv, dtype=np.float64), np.asarray(rf, dtype=np.int64))
+    if len(rf) == 0 or not _is_closed_manifold(rv, rf):
+        raise ValueError(f"{spec}: could not make the mesh watertight")
+    logger.warning("%s: mesh was not one watertight piece (%d faces); rebuilt with Manifold "
+                   "(%d faces)", spec, len(faces), len(rf))
+    return rv, rf, True
+
+
+def mesh_file_object(path: str | Path, max_faces: int = 10000, object_id: str | None = None,
+                     category: str = "unknown", up_axis: str = "y",
+                     repair_resolution: int = 5000) -> ObjectMesh:
+    """Load any mesh file as an ObjectMesh; ``up_axis="z"`` turns a Z-up file to +Y up.
+
+    ``repair_resolution``: octree leaves of the Manifold rebuild for meshes that are not one
+    watertight piece (about 11 output faces per leaf before decimation; 5000 takes ~0.3 s and
+    resolves features down to ~1/70 of the object size, 20000 takes ~4 s).
+    """
+    max_faces = _check_max_faces(max_faces)
+    if repair_resolution < 100:
+        raise ValueError(f"repair_resolution must be >= 100, got {repair_resolution}")
+    path = Path(path).expanduser().resolve()
+    object_id = object_id or f"file:{path}"
+    vertices, faces = _read_mesh(path, object_id)
+    if up_axis == "z":
+        vertices = vertices @ y_up_to_z_up()  # row vectors: v @ R == (R^T v^T)^T, Z-up -> Y-up
+    elif up_axis != "y":
+        raise ValueError(f"up_axis must be 'y' or 'z', got {up_axis!r}")
+    vertices, faces, repaired = _make_closed(vertices, faces, object_id, repair_resolution)
+    return _finish(vertices, faces, max_faces, object_id, category, repaired)
+
+
+def list_shapenet(root: str | Path, synsets: list[str] | tuple[str, ...] | None = None
+                  ) -> list[str]:
+    """Specs ``shapenet:<root>/<synset>/<model_id>`` of every model with a model_normalized.obj.
+
+    ``synsets`` may hold synset ids or category names (mapped by SHAPENET_SYNSETS); None = all.
+    """
+    root = Path(root).expanduser().resolve()
+    if not root.is_dir():
+        raise ValueError(f"ShapeNet root {root} is not a directory")
+    if synsets is None:
+        wanted = sorted(p.name for p in root.iterdir() if p.is_dir())
+    else:
+        wanted = [SHAPENET_SYNSETS.get(s, s) for s in synsets]
+    specs = []
+    for synset in wanted:
+        for model in sorted((root / synset).glob("*/models/model_normalized.obj")):
+            specs.append(f"shapenet:{model.parent.parent}")
+    return specs
+
+
+def _shapenet_object(model_dir: str, max_faces: int, spec: str) -> ObjectMesh:
+    directory = Path(model_dir).expanduser().resolve()
+    path = directory / "models" / "model_normalized.obj"
+    if not path.is_file():
+        raise ValueError(f"{spec}: ShapeNet model file {path} does not exist")
+    by_synset = {v: k for k, v in SHAPENET_SYNSETS.items()}
+    category = by_synset.get(directory.parent.name, "unknown")
+    return mesh_file_object(path, max_faces, f"shapenet:{directory}", category)
+
+
+def _pybullet_object(name: str, max_faces: int, spec: str) -> ObjectMesh:
+    if name not in PYBULLET_MESHES:
+        raise ValueError(f"{spec}: unknown pybullet mesh {name!r}; known: "
+                         f"{', '.join(sorted(PYBULLET_MESHES))}")
+    import pybullet_data
+
+    relative, up_axis, category = PYBULLET_MESHES[name]
+    path = Path(pybullet_data.getDataPath()) / relative
+    return mesh_file_object(path, max_faces, f"pybullet:{name}", category, up_axis)
+
+
+def load_object(spec: str, max_faces: int = 10000, config: ProceduralConfig | None = None
+                ) -> ObjectMesh:
+    """Load an object from its spec string (see the module docstring for the forms).
+
+    Unknown category, missing file, unreadable or empty mesh -> ValueError naming the spec.
+    The returned ``object_id`` is canonical: ``load_object(obj.object_id)`` gives the same mesh.
+    ``config`` only affects procedural specs (default: the built-in ProceduralConfig).
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"object spec must be a non-empty string, got {spec!r}")
+    spec = spec.strip()
+    max_faces = _check_max_faces(max_faces)
+    if spec.startswith("pybullet:"):
+        return _pybullet_object(spec.removeprefix("pybullet:"), max_faces, spec)
+    if spec.startswith("shapenet:"):
+        return _shapenet_object(spec.removeprefix("shapenet:"), max_faces, spec)
+    if spec.startswith("file:"):
+        return mesh_file_object(spec.removeprefix("file:"), max_faces)
+    match = _PROCEDURAL_SPEC.match(spec)
+    if match and not Path(spec).exists():
+        category, instance = match.groups()
+        category = category.lower()
+        if category not in CATEGORIES:
+            raise ValueError(f"{spec}: unknown category {category!r}; expected one of "
+                             f"{', '.join(CATEGORIES)} (or a file:, pybullet:, shapenet: spec)")
+        if not instance.isdigit():
+            raise ValueError(f"{spec}: instance {instance!r} is not a non-negative integer")
+        return procedural_object(category, int(instance), max_faces, config)
+    return mesh_file_object(spec, max_faces)
+
+
+def save_obj(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Write a triangle mesh as a plain Wavefront OBJ (9 significant digits, 1-based faces)."""
+    v = _check_vertices(vertices)
+    f = _check_faces(faces, len(v))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ["# written by touchsdf_sim.objects.save_obj"]
+    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in v.tolist()]
+    lines += [f"f {a} {b} {c}" for a, b, c in (f + 1).tolist()]
+    path.write_text("\n".join(lines) + "\n")
