@@ -1,0 +1,1 @@
+"""touchsdf_sim."""
