@@ -44,7 +44,7 @@ def test_live_graph_reconstructs_an_unseen_object(ros_graph):
                          "a reconstruction from all 10 touches")
     got = sorted(recons.messages, key=lambda r: r.num_touches)
     first, last = got[0], got[-1]
-    assert last.touch_ids == list(range(10)), f"every touch used once: {last.touch_ids}"
+    assert list(last.touch_ids) == list(range(10)), f"every touch used once: {last.touch_ids}"
     assert math.isfinite(last.chamfer_distance) and len(last.mesh.triangles) > 100
     assert last.chamfer_distance < CD_LIMIT_10_TOUCHES, (
         f"CD after 10 touches {last.chamfer_distance:.5f} >= {CD_LIMIT_10_TOUCHES}")
