@@ -29,9 +29,9 @@ def start_consumers(ros_graph, mode: str = "cnn") -> None:
 
 
 def test_live_graph_reconstructs_an_unseen_object(ros_graph):
-    from touchsdf_msgs.msg import Reconstruction
-
     from touchsdf_msgs_py import topics as t
+
+    from touchsdf_msgs.msg import Reconstruction
 
     recons = ros_graph.collector("/touchsdf/reconstruction", Reconstruction, t.RECONSTRUCTION_QOS)
     start_consumers(ros_graph)
@@ -55,9 +55,9 @@ def test_live_graph_reconstructs_an_unseen_object(ros_graph):
 
 @pytest.mark.skipif(not BAG.is_dir(), reason="bags/mug_1003_20touches not recorded yet")
 def test_replayed_bag_reconstructs_as_well_as_the_live_run(ros_graph):
-    from touchsdf_msgs.msg import Reconstruction
-
     from touchsdf_msgs_py import topics as t
+
+    from touchsdf_msgs.msg import Reconstruction
 
     live = json.loads((BAG.parent / "mug_1003_20touches.metrics.json").read_text())
     recons = ros_graph.collector("/touchsdf/reconstruction", Reconstruction, t.RECONSTRUCTION_QOS)

@@ -14,11 +14,11 @@ CD_LIMIT_12_TOUCHES = 0.02  # normalised CD (2048 samples), analytic patches, li
 
 def session_messages(n: int, spec: str = "bottle:1002", seed: int = 1):
     """ObjectInfo and n LocalSurface messages from real simulated touches (analytic patches)."""
-    from touchsdf_msgs.msg import LocalSurface, ObjectInfo
-
     from touchsdf_msgs_py import array_to_pointcloud2, matrix_to_pose
     from touchsdf_perception.predictor import PatchPredictor
     from touchsdf_sim.session import SimSession
+
+    from touchsdf_msgs.msg import LocalSurface, ObjectInfo
 
     session = SimSession(spec, seed=seed)
     predictor = PatchPredictor("analytic")
@@ -45,9 +45,9 @@ def session_messages(n: int, spec: str = "bottle:1002", seed: int = 1):
 
 @pytest.fixture
 def recon(ros_graph):
-    from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
-
     from touchsdf_msgs_py import topics as t
+
+    from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
 
     out = ros_graph.collector("/touchsdf/reconstruction", Reconstruction, t.RECONSTRUCTION_QOS)
     ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf")
@@ -62,9 +62,9 @@ def recon(ros_graph):
 
 def test_patches_in_reconstruction_out_and_services(ros_graph, recon, tmp_path):
     from std_srvs.srv import Trigger
-    from touchsdf_msgs.srv import Reconstruct
-
     from touchsdf_msgs_py import mesh_to_arrays
+
+    from touchsdf_msgs.srv import Reconstruct
 
     obj_pub, patch_pub, out = recon
     info, patches = session_messages(12)
@@ -95,10 +95,10 @@ def test_patches_in_reconstruction_out_and_services(ros_graph, recon, tmp_path):
 
 def test_bad_patches_are_counted_and_the_node_keeps_serving(ros_graph, recon):
     from diagnostic_msgs.msg import DiagnosticArray
-    from touchsdf_msgs.msg import LocalSurface
-
     from touchsdf_msgs_py import array_to_pointcloud2
     from touchsdf_msgs_py import topics as t
+
+    from touchsdf_msgs.msg import LocalSurface
 
     diag = ros_graph.collector("/diagnostics", DiagnosticArray, t.DIAGNOSTICS_QOS)
     obj_pub, patch_pub, out = recon
