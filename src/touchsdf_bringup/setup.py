@@ -39,6 +39,7 @@ setup(
             "bag_play = touchsdf_bringup.bag_play:main",
             "bringup = touchsdf_bringup.bringup:main",
             "reconstruct_object = touchsdf_bringup.reconstruct_object:main",
+            "evaluate = touchsdf_bringup.evaluate:main",
         ],
     },
 )

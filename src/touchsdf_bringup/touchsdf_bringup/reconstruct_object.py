@@ -51,7 +51,8 @@ def source_frame(spec: str) -> tuple[np.ndarray, float]:
 def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         accessible_only: bool = True, arm: str = "xarm6", checkpoints=DEFAULT_CHECKPOINTS,
         recon_config=None, final_resolution: int | None = None, max_attempts_per_touch: int = 10,
-        model_dir: str | None = None, progress: bool = True) -> RunResult:
+        model_dir: str | None = None, progress: bool = True,
+        baselines: bool = False) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count."""
     from touchsdf_perception.perception_node import shipped_model_dir
     from touchsdf_perception.predictor import PatchPredictor
@@ -111,9 +112,11 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                 t0 = time.perf_counter()
                 m = mesh_metrics(mesh.vertices, mesh.faces, truth.vertices, truth.faces, seed)
                 times["metrics_s"] += time.perf_counter() - t0
-                result.curve.append({"touches": len(recon.patches), **m, "loss": fit.result.loss,
-                                     "iterations": fit.result.iterations,
-                                     "fit_time_s": fit.result.time_s})
+                entry = {"touches": len(recon.patches), **m, "loss": fit.result.loss,
+                         "iterations": fit.result.iterations, "fit_time_s": fit.result.time_s}
+                if baselines:
+                    entry.update(baseline_metrics(recon, truth, seed))
+                result.curve.append(entry)
                 result.mesh_normalised = (mesh.vertices, mesh.faces)
                 result.metrics = m
     finally:
@@ -140,6 +143,22 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         "times": {k: round(v, 3) for k, v in times.items()},
     }
     return result
+
+
+def baseline_metrics(recon, truth, seed: int) -> dict:
+    """The baselines of touchsdf_recon.baselines on the touches so far, flattened for a CSV."""
+    from touchsdf_recon import baselines as b
+
+    points = np.concatenate([p.points for p in recon.patches.values()])
+    out = {}
+    for name, m in (("points", b.points_metrics(points, truth.vertices, truth.faces, seed)),
+                    ("convex_hull", b.convex_hull_metrics(points, truth.vertices, truth.faces,
+                                                          seed)),
+                    ("nearest_training_shape",
+                     b.nearest_shape_metrics(recon, truth.vertices, truth.faces, seed))):
+        for key, value in m.items():
+            out[f"{name}_{key}"] = value
+    return out
 
 
 def write_outputs(result: RunResult, output: Path, object_spec: str) -> None:

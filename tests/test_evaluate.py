@@ -1,0 +1,84 @@
+"""evaluate and reconstruct_object on a tiny run: two objects, two touch counts."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def fast_recon_config(tmp_path) -> Path:
+    """The shipped recon config with coarse meshes and short fits, to keep the test quick."""
+    data = yaml.safe_load((ROOT / "src/touchsdf_recon/config/recon.yaml").read_text())
+    data["live_meshing"].update(resolution=32, coarse_resolution=8)
+    data["final_meshing"].update(resolution=64, coarse_resolution=16)
+    data["latent_fit"].update(max_iterations=60, max_iterations_warm=30, min_iterations=20)
+    path = tmp_path / "recon_fast.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def tool(name: str) -> str:
+    return str(ROOT / "install/touchsdf_bringup/lib/touchsdf_bringup" / name)
+
+
+def test_evaluate_tiny_run_writes_rows_tables_and_resumes(tmp_path, fast_recon_config):
+    out = tmp_path / "eval"
+    argv = [tool("evaluate"), "--categories", "bottle", "jar", "--instances", "1000",
+            "--touches", "1", "2", "--mode", "analytic", "--workers", "1", "--baselines",
+            "--recon-config", str(fast_recon_config), "--output", str(out)]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert sorted((r["object"], int(r["touches"])) for r in rows) == [
+        ("bottle:1000", 1), ("bottle:1000", 2), ("jar:1000", 1), ("jar:1000", 2)]
+    for r in rows:
+        assert r["split"] == "unseen" and float(r["chamfer_distance"]) > 0
+        assert float(r["points_chamfer_distance"]) > 0 and r["nearest_training_shape_nearest"]
+    summary = (out / "summary.md").read_text()
+    assert "| bottle |" in summary and "| **mean** |" in summary and "convex hull" in summary
+    assert (out / "cd_vs_touches.png").stat().st_size > 5000
+    # resumable: a second call finds both runs done and runs nothing new
+    again = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "0 new run(s)" in again.stdout, again.stdout[-2000:]
+
+
+def test_reconstruct_object_on_a_mesh_file_of_any_size_and_placement(tmp_path, fast_recon_config):
+    """A user's mesh, 3 m tall and far from the origin: the result comes back in its frame."""
+    import numpy as np
+    import trimesh
+    from touchsdf_sim.objects import procedural_object
+
+    obj = procedural_object("bottle", 1001)
+    offset, size = np.array([10.0, -4.0, 2.0]), 3.0
+    path = tmp_path / "big_bottle.obj"
+    trimesh.Trimesh(obj.vertices * size + offset, obj.faces).export(path)
+    out = tmp_path / "ro"
+    done = subprocess.run([tool("reconstruct_object"), "--object", str(path), "--touches", "3",
+                           "--seed", "1", "--output", str(out), "--mode", "analytic",
+                           "--recon-config", str(fast_recon_config)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("chamfer_distance", "chamfer_distance_30k", "fscore_1pct", "touches_used",
+                "time_s"):
+        assert key in metrics, key
+    assert metrics["touches_used"] == 3
+    mesh = trimesh.load(out / "mesh.obj", process=False)
+    centre = (mesh.bounds[0] + mesh.bounds[1]) / 2
+    assert np.linalg.norm(centre - offset) < 0.5 * size, "mesh.obj must be in the input's frame"
+
+
+def test_reconstruct_object_bad_input_exits_with_one_line(tmp_path):
+    done = subprocess.run([tool("reconstruct_object"), "--object", str(tmp_path / "nope.obj"),
+                           "--touches", "2", "--output", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    assert "reconstruct_object: error:" in done.stderr and "Traceback" not in done.stderr
