@@ -92,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--all", action="store_true", help="record every topic of the contract")
     parser.add_argument("--namespace", default=contract.NAMESPACE)
     parser.add_argument("--storage", choices=STORAGES, default="mcap")
+    parser.add_argument("--no-compress", action="store_true",
+                        help="mcap: no zstd chunk compression")
     parser.add_argument("--until", nargs="*", default=[], metavar="TOPIC=N",
                         help="stop once TOPIC has N messages (all conditions must hold)")
     parser.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
@@ -99,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         until = parse_until(args.until)
         names = list(contract.CONTRACT) if args.all else args.topics
-        writer = BagWriter(args.output, args.storage)
+        writer = BagWriter(args.output, args.storage, compress=not args.no_compress)
     except (ValueError, BagError) as err:
         print(f"bag_record: error: {err}", file=sys.stderr)
         return 2

@@ -74,8 +74,10 @@ def qos_from_recorded(profiles) -> QoSProfile | None:
 class BagWriter:
     """Write serialized messages to a rosbag2 bag; complete only once closed."""
 
-    def __init__(self, path: str | Path, storage: str = "mcap") -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer
+    def __init__(self, path: str | Path, storage: str = "mcap", compress: bool = True) -> None:
+        """compress: zstd chunk compression inside the mcap file (transparent to `ros2 bag`;
+        penetration maps are mostly zeros and shrink ~100x). Ignored for sqlite3."""
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
         from touchsdf_msgs_py.bag_types import touchsdf_typestore
 
         if storage not in STORAGES:
@@ -90,6 +92,8 @@ class BagWriter:
         self._store = touchsdf_typestore()
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         self._writer = Writer(self.partial, version=9, storage_plugin=plugin)
+        if compress and storage == "mcap":
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
         self._connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
