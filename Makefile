@@ -30,7 +30,7 @@ demo: setup  ## the main job: the graph over DDS on an unseen object, 20 touches
 	@$(RUN) install/touchsdf_bringup/lib/touchsdf_bringup/bringup --output $(OUT) $(DEMO_ARGS)
 
 bench: setup  ## run every benchmark and write docs/benchmarks.md
-	@$(RUN) for b in benchmarks/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
+	@$(RUN) benchmarks/run_all
 
 clean:  ## remove colcon build products (keeps .venv)
 	rm -rf build install log
