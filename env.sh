@@ -18,3 +18,4 @@ case $- in *u*) _touchsdf_had_u=1; set +u ;; *) _touchsdf_had_u=0 ;; esac
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export TOUCHSDF_ROOT="$_touchsdf_root"
 unset _touchsdf_root _touchsdf_had_u
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"  # torch threads must not spin on shared cores
