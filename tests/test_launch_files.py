@@ -33,7 +33,8 @@ def bringup_nodes(tmp_path) -> dict[tuple[str, str], list[str]]:
     from touchsdf_bringup import bringup
 
     args = argparse.Namespace(object="mug:1003", touches=20, rate=2.0, seed=0, mode=None,
-                              no_record=True, model_dir=None)
+                              no_record=True, model_dir=None,
+                              record_topics=["tactile"])
     specs = bringup.graph_specs(args, tmp_path)
     return {(s.package, s.executable): [Path(s.params_file).name] if s.params_file else []
             for s in specs}

@@ -41,8 +41,8 @@ def graph_specs(args, output: Path) -> list[NodeSpec]:
     waiting = 1
     if not args.no_record:
         specs.append(NodeSpec("touchsdf_bringup", "bag_record", "recorder", namespace="",
-                              args=["--output", str(output / "bag"), "--topics", "tactile",
-                                    "object", "local_surface", "reconstruction"],
+                              args=["--output", str(output / "bag"), "--topics",
+                                    *args.record_topics],
                               is_tool=True))
         waiting = 2  # perception and the recorder must hear every touch
     specs.append(NodeSpec("touchsdf_sim", "sim_node", "sim", params_file=config("sim.yaml"),
@@ -198,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model-dir", default=None, help="DeepSDF model folder (recon_node)")
     parser.add_argument("--output", type=Path, default=Path("out"))
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--record-topics", nargs="+",
+                        default=["tactile", "object", "local_surface", "reconstruction"],
+                        help="topics the session bag records (relative to /touchsdf)")
     parser.add_argument("--resolution", type=int, default=256, help="final mesh grid")
     parser.add_argument("--timeout", type=float, default=600.0, help="session limit, seconds")
     parser.add_argument("--quiet", action="store_true", help="do not echo node logs")
