@@ -65,7 +65,6 @@ def test_recorded_bag_has_jazzy_layout_and_contents(ros_graph, tmp_path, storage
 
     bag = tmp_path / "session"
     obj, *sent = record_session(ros_graph, bag, storage)
-    assert not (tmp_path / "session.partial").exists()
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == storage
     by_topic = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
@@ -104,9 +103,10 @@ def test_bag_play_republishes_the_recorded_messages(ros_graph, tmp_path):
 
 
 def test_bag_play_rejects_missing_and_unfinished_bags(ros_graph, tmp_path):
-    (tmp_path / "half.partial").mkdir()
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "half_0.mcap").write_bytes(b"\x89MCAP0\r\n")  # recorder killed early
     for path, needle in ((tmp_path / "nope", "no such bag"),
-                         (tmp_path / "half.partial", "unfinished recording"),
+                         (tmp_path / "half", "recording that was interrupted"),
                          (tmp_path, "no metadata.yaml")):
         proc = ros_graph.start("touchsdf_bringup", "bag_play", str(path), expect_exit=True)
         assert proc.popen.wait(60) == 2, proc.log_text()

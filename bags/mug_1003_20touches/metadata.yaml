@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 20530171047
+    nanoseconds: 21999691647
   files:
   - duration:
-      nanoseconds: 20530171047
+      nanoseconds: 21999691647
     message_count: 21
-    path: bag.partial.mcap
+    path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797295951514138057
+      nanoseconds_since_epoch: 1797296100981697111
   message_count: 21
   relative_file_paths:
-  - bag.partial.mcap
+  - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797295951514138057
+    nanoseconds_since_epoch: 1797296100981697111
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 20

@@ -6,7 +6,7 @@
 Topic names are relative to --namespace (default /touchsdf) unless absolute. Topics of the contract
 are subscribed with the contract's QoS (transient-local ones get their latched sample); others are
 found on the graph. The bag is complete when the recorder exits cleanly (Ctrl-C, SIGTERM, --until,
---duration); until then it is `<output>.partial`.
+--duration); until then it has no metadata.yaml, and readers refuse it.
 """
 
 from __future__ import annotations

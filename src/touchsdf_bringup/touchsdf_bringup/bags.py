@@ -2,14 +2,13 @@
 
 Bags follow Jazzy's rosbag2 layout (metadata version 9, mcap by default), carry each topic's offered
 QoS so `ros2 bag play` republishes transient-local topics as such, and type hashes computed from the
-installed .msg files. A bag being written lives in `<name>.partial/` and is renamed when closed, so an
-interrupted recording never looks complete.
+installed .msg files. metadata.yaml is written only when the bag is closed, so an interrupted
+recording never looks complete: it has no metadata and every reader refuses it.
 """
 
 from __future__ import annotations
 
 import importlib
-import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +16,6 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 STORAGES = ("mcap", "sqlite3")
-PARTIAL_SUFFIX = ".partial"
 
 
 class BagError(ValueError):
@@ -85,13 +83,10 @@ class BagWriter:
         self.path = Path(path)
         if self.path.exists():
             raise BagError(f"{self.path} already exists; choose another output or remove it")
-        self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
-        if self.partial.exists():
-            shutil.rmtree(self.partial)
-        self.partial.parent.mkdir(parents=True, exist_ok=True)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._store = touchsdf_typestore()
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        self._writer = Writer(self.partial, version=9, storage_plugin=plugin)
+        self._writer = Writer(self.path, version=9, storage_plugin=plugin)
         if compress and storage == "mcap":
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
@@ -106,7 +101,7 @@ class BagWriter:
                 topic, type_name, typestore=self._store,
                 offered_qos_profiles=[_rosbags_qos(qos)])
         except Exception as err:  # rosbags raises its own errors for unknown types
-            raise BagError(f"{self.partial}: cannot add topic {topic} of type {type_name}: {err}"
+            raise BagError(f"{self.path}: cannot add topic {topic} of type {type_name}: {err}"
                            ) from err
         self.counts[topic] = 0
 
@@ -115,9 +110,8 @@ class BagWriter:
         self.counts[topic] += 1
 
     def close(self) -> Path:
-        """Finish the bag (metadata.yaml) and move it to its final name."""
+        """Finish the bag: metadata.yaml appears only now."""
         self._writer.close()
-        self.partial.rename(self.path)
         return self.path
 
 
@@ -142,10 +136,9 @@ def _open_reader(path: Path):
 
     if not path.exists():
         raise BagError(f"{path}: no such bag")
-    if path.name.endswith(PARTIAL_SUFFIX):
-        raise BagError(f"{path}: an unfinished recording (the recorder was interrupted)")
     if path.is_dir() and not (path / "metadata.yaml").is_file():
-        raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)")
+        raise BagError(f"{path}: not a complete rosbag2 bag (no metadata.yaml: not a bag, or a "
+                       "recording that was interrupted)")
     try:
         reader = Reader(path)
         reader.open()

@@ -210,9 +210,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     output = args.output.resolve()
     output.mkdir(parents=True, exist_ok=True)
-    for stale in ("bag", "bag.partial"):
-        if (output / stale).exists():
-            shutil.rmtree(output / stale)
+    if (output / "bag").exists():
+        shutil.rmtree(output / "bag")
     (output / "logs").mkdir(exist_ok=True)
 
     group = ProcessGroup(log_dir=output / "logs", echo=not args.quiet)
