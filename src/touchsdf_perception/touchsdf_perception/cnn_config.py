@@ -1,0 +1,182 @@
+"""Configuration dataclasses of the touch chart CNN and its training, loaded from YAML.
+
+Two shipped files: ``config/cnn_paper.yaml`` (TouchSDF appendix D.1 / Table 1 and its
+training recipe, meant for a GPU) and ``config/cnn_cpu.yaml`` (same network, a shorter
+recipe that trains in under an hour on 2 CPU cores). The ``model`` section is written into
+every model card so that a checkpoint can be checked against the code that loads it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PACKAGE = "touchsdf_perception"
+
+
+def shipped_path(kind: str, name: str) -> Path:
+    """A file shipped with the package: ``config``/``models`` in the source tree first, then the
+    ament share directory of an install (share/touchsdf_perception/<kind>/<name>)."""
+    here = Path(__file__).resolve().parent.parent / kind / name
+    if here.exists():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        shared = Path(get_package_share_directory(PACKAGE)) / kind / name
+        if shared.exists():
+            return shared
+    except (ImportError, LookupError, ValueError):
+        pass
+    return here  # absent: the caller reports this path
+
+
+@dataclass(frozen=True)
+class TouchCNNConfig:
+    """Network and touch-chart template (everything a checkpoint's weights depend on)."""
+
+    image_size_px: int = 256  # input is 1 x image_size_px x image_size_px
+    channels: tuple[int, ...] = (16, 16, 16, 16, 16, 16, 32, 32, 32)  # per conv layer
+    strides: tuple[int, ...] = (2, 2, 1, 2, 2, 1, 2, 2, 1)  # per conv layer
+    kernel_size: int = 5
+    padding: int = 2
+    fc_sizes: tuple[int, ...] = (256, 128)  # hidden FC widths; the last FC gives 3 * vertices
+    chart_grid: int = 5  # chart is a chart_grid x chart_grid vertex grid (25 vertices)
+    chart_half_width_m: float = 0.006  # template square half side, metres
+    skin_radius_m: float = 0.020  # template sits at the skin tip z = skin_radius_m
+    max_penetration_m: float = 0.005  # input normalisation: image / max_penetration_m
+    output_scale_m: float = 0.01  # vertex offset = last FC output * output_scale_m (metres)
+
+    def __post_init__(self) -> None:
+        if len(self.channels) != len(self.strides) or not self.channels:
+            raise ValueError(
+                f"channels ({len(self.channels)}) and strides ({len(self.strides)}) must be "
+                "non-empty and of equal length"
+            )
+        if any(c < 1 for c in self.channels) or any(s < 1 for s in self.strides):
+            raise ValueError("channels and strides must be positive integers")
+        if self.chart_grid < 2:
+            raise ValueError(f"chart_grid must be >= 2, got {self.chart_grid}")
+        for name in ("chart_half_width_m", "skin_radius_m", "max_penetration_m", "output_scale_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.final_spatial_px() < 1:
+            raise ValueError(f"strides {self.strides} shrink {self.image_size_px} px to nothing")
+
+    def final_spatial_px(self) -> int:
+        """Side of the feature map after the last conv (standard conv arithmetic)."""
+        side = self.image_size_px
+        for s in self.strides:
+            side = (side + 2 * self.padding - self.kernel_size) // s + 1
+        return side
+
+    @property
+    def flatten_size(self) -> int:
+        """Length of the flattened last conv output (512 for Table 1)."""
+        return self.channels[-1] * self.final_spatial_px() ** 2
+
+    @property
+    def num_vertices(self) -> int:
+        return self.chart_grid**2
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training recipe of the touch chart CNN."""
+
+    epochs: int = 1000
+    batch_size: int = 16
+    lr: float = 1e-4
+    lr_factor: float = 0.9  # ReduceLROnPlateau factor
+    lr_patience: int = 100  # ReduceLROnPlateau patience, in epochs (stepped on val CD)
+    loss_scale: float = 1000.0  # loss = loss_scale * CD (CD in m^2, sensor frame)
+    chart_samples: int = 1000  # points sampled on each predicted chart for the loss
+    gt_points: int = 500  # GT patch points per touch (resampled to a fixed count)
+    seed: int = 0  # torch / numpy seed; also seeds the batch order generator
+    bf16_autocast: bool = False  # CPU bf16 autocast of the forward pass
+    augment_dihedral: bool = False  # random image flips/transposes (+ the same on the GT patch)
+    num_threads: int = 2
+    max_train_minutes: float | None = None  # wall-clock stop (None: run all epochs)
+    max_train_touches: int | None = None  # cap on training touches (None: all)
+    max_val_touches: int | None = None  # cap on validation touches (None: all)
+    train_split: str = "train"  # objects 0..499 (project split convention)
+    val_split: str = "val"  # objects 500..999, unseen in training
+
+
+@dataclass(frozen=True)
+class CNNRunConfig:
+    """A whole YAML file: network + recipe + where it came from."""
+
+    model: TouchCNNConfig = field(default_factory=TouchCNNConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    name: str = "custom"
+
+
+def _build(cls: type, section: Any, where: str) -> Any:
+    if section is None:
+        section = {}
+    if not isinstance(section, dict):
+        raise ValueError(f"{where}: expected a mapping, got {type(section).__name__}")
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(section) - set(names))
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {unknown} (known: {sorted(names)})")
+    kwargs = {}
+    for key, value in section.items():
+        if isinstance(value, list):
+            value = tuple(value)
+        kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def model_config_from_dict(data: Any, where: str = "model config") -> TouchCNNConfig:
+    """Strictly parse a ``model`` mapping (unknown keys are an error)."""
+    return _build(TouchCNNConfig, data, where)
+
+
+def run_config_from_dict(data: Any, where: str = "config") -> CNNRunConfig:
+    """Strictly parse a whole config mapping with ``model``, ``train`` and ``name``."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping at the top level")
+    unknown = sorted(set(data) - {"model", "train", "name"})
+    if unknown:
+        raise ValueError(f"{where}: unknown top-level keys {unknown}")
+    return CNNRunConfig(
+        model=_build(TouchCNNConfig, data.get("model"), f"{where}: model"),
+        train=_build(TrainConfig, data.get("train"), f"{where}: train"),
+        name=str(data.get("name", "custom")),
+    )
+
+
+def load_run_config(path: str | Path) -> CNNRunConfig:
+    """Load a YAML config; a bare name (``cpu``/``paper``) means ``config/cnn_<name>.yaml``."""
+    p = Path(path)
+    if not p.suffix and not p.exists():
+        p = shipped_path("config", f"cnn_{path}.yaml")
+    if not p.is_file():
+        raise ValueError(f"config file not found: {p}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{p}: not valid YAML ({exc})") from None
+    return run_config_from_dict(data, str(p))
+
+
+def config_to_dict(cfg: CNNRunConfig) -> dict[str, Any]:
+    """JSON-friendly dict (tuples become lists) for model cards."""
+    return {
+        "name": cfg.name,
+        "model": _plain(dataclasses.asdict(cfg.model)),
+        "train": _plain(dataclasses.asdict(cfg.train)),
+    }
+
+
+def _plain(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
