@@ -37,6 +37,7 @@ setup(
         "console_scripts": [
             "perception_node = touchsdf_perception.perception_node:main",
             "train_touch_cnn = touchsdf_perception.train_touch_cnn:main",
+            "evaluate_patches = touchsdf_perception.evaluate_patches:main",
         ],
     },
 )
