@@ -11,22 +11,9 @@ patches:
   box_half_extent: 1.0
   seed: 0
 
-latent_fit:                # test-time optimisation (appendix E), tuned for 2 CPU cores
-  lr: 5.0e-3
-  max_iterations: 300      # cold start from the mean training latent
-  max_iterations_warm: 100 # warm start from the previous touch's latent
-  clamp: 0.1
-  reg_weight: 1.0e-4
-  init: mean
-  scheduler: plateau
-  lr_factor: 0.5
-  lr_patience: 2
-  points_per_iteration: 4096
-  bf16: true
-  window: 20
-  tol: 0.01                # stop when a window improves the loss by less than 1 %
-  min_iterations: 60
-  seed: 0
+latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",
+                           # from config/deepsdf_cpu.yaml), e.g. {max_iterations: 1000, lr: 5.0e-4}
+                           # for the paper's fixed recipe
 
 live_meshing:              # meshes published after every fit
   resolution: 128

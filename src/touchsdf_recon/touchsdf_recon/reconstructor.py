@@ -50,7 +50,9 @@ class ReconConfig:
     """Everything the reconstruction core needs besides the model (config/recon.yaml)."""
 
     model_dir: str = ""  # empty: the shipped models/deepsdf_cpu
-    fit: FitConfig = field(default_factory=FitConfig)
+    # Test-time fit recipe: the model's own (card.json "latent_fit", from its experiment spec),
+    # with these keys overriding it (config/recon.yaml `latent_fit:`; usually empty).
+    fit_overrides: dict = field(default_factory=dict)
     patches: PatchSampling = field(default_factory=PatchSampling)
     live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
@@ -61,14 +63,15 @@ class ReconConfig:
         path = package_path("config", "recon.yaml") if path is None else Path(path)
         data = dict(load_yaml(path))
         where = str(path)
+        overrides = data.pop("latent_fit", {}) or {}
+        dataclass_from_dict(FitConfig, overrides, f"{where}:latent_fit")  # unknown keys -> error
         sections = {
-            "fit": (FitConfig, data.pop("latent_fit", {})),
             "patches": (PatchSampling, data.pop("patches", {})),
             "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
             "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
         }
         base = dataclass_from_dict(ReconConfig, data, where)
-        return dataclasses.replace(base, **{
+        return dataclasses.replace(base, fit_overrides=dict(overrides), **{
             name: dataclass_from_dict(cls, values, f"{where}:{name}")
             for name, (cls, values) in sections.items()})
 
@@ -98,12 +101,17 @@ class Reconstructor:
     """Patch accumulator + latent fit + meshing for one object placement."""
 
     def __init__(self, config: ReconConfig | None = None) -> None:
+        from touchsdf_recon.decoder import freeze_for_inference
         from touchsdf_recon.model_io import load_decoder, load_latents
 
         self.config = config or ReconConfig.from_yaml()
         torch.set_num_threads(self.config.num_threads)
         model_dir = self.config.resolved_model_dir()
-        self.decoder, self.card = load_decoder(model_dir)
+        decoder, self.card = load_decoder(model_dir)
+        self.decoder = freeze_for_inference(decoder)
+        self.fit_config = dataclass_from_dict(
+            FitConfig, {**(self.card.get("latent_fit") or {}), **self.config.fit_overrides},
+            f"{model_dir}/card.json:latent_fit + overrides")
         latents, self.training_object_ids = load_latents(model_dir)
         self.training_latents = latents
         self.mean_latent = latents.mean(dim=0)
@@ -184,7 +192,7 @@ class Reconstructor:
             raise ValueError("no touches to fit")
         points, sdf = self.fit_samples()
         init = self.latent if (warm_start and self.latent is not None) else None
-        result = fit_latent(self.decoder, points, sdf, self.config.fit,
+        result = fit_latent(self.decoder, points, sdf, self.fit_config,
                             mean_latent=self.mean_latent, init_latent=init)
         self.latent = result.latent
         self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))

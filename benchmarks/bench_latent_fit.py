@@ -1,0 +1,120 @@
+"""Test-time latent fit speed: 20 simulated touches from scratch, then one more touch warm-started.
+
+Goals (2 CPU cores, cpu decoder): full fit < 10 s, warm-started incremental update < 2 s.
+Touches are simulated geometrically in the normalised frame (no tactile sim, no CNN): a
+touch is a disc of the true surface around a random surface point (radius --patch-radius),
+giving 100 surface points (sdf 0) and 100 each at +-offset along the normal, 300 points.
+The model card's cpu recipe is run side by side with the paper's recipe (lr 5e-4, 1000
+iterations, all points, float32). Quality: CD (2048 samples) of the 128^3 mesh vs the object.
+Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+# OpenMP threads that spin-wait at barriers stall when the 2 cores are shared (see
+# touchsdf_msgs_py/threads.py); must be set before torch is imported.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+ROOT = Path(__file__).resolve().parents[1]
+for pkg in ("touchsdf_msgs", "touchsdf_recon", "touchsdf_sim"):
+    sys.path.insert(0, str(ROOT / "src" / pkg))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from touchsdf_recon.config_io import dataclass_from_dict  # noqa: E402
+from touchsdf_recon.decoder import freeze_for_inference  # noqa: E402
+from touchsdf_recon.latent_fit import FitConfig, fit_latent  # noqa: E402
+from touchsdf_recon.meshing import MeshingConfig, mesh_decoder  # noqa: E402
+from touchsdf_recon.metrics import mesh_metrics  # noqa: E402
+from touchsdf_recon.model_io import load_decoder, load_latents  # noqa: E402
+
+DEFAULT_MODEL = ROOT / "src" / "touchsdf_recon" / "models" / "deepsdf_cpu"
+PAPER = FitConfig()  # lr 5e-4, 1000 iterations, all points, no early stop
+
+
+def simulate_touches(vertices, faces, n_touches, seed, patch_radius=0.04, per_touch=100,
+                     offset=0.005):
+    """List of (points (3*per_touch, 3), sdf (3*per_touch,)) touches on the true surface."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    rng = np.random.default_rng(seed)
+    dense, face_idx = trimesh.sample.sample_surface(mesh, 200000, seed=int(rng.integers(2**31)))
+    normals = mesh.face_normals[face_idx]
+    touches = []
+    for _ in range(n_touches):
+        centre = dense[rng.integers(len(dense))]
+        near = np.flatnonzero(np.linalg.norm(dense - centre, axis=1) < patch_radius)
+        pick = rng.choice(near, size=per_touch, replace=len(near) < per_touch)
+        p, n = dense[pick], normals[pick]
+        pts = np.concatenate([p, p + offset * n, p - offset * n])
+        sdf = np.concatenate([np.zeros(per_touch), np.full(per_touch, offset),
+                              np.full(per_touch, -offset)])
+        touches.append((pts.astype(np.float32), sdf.astype(np.float32)))
+    return touches
+
+
+def _stack(touches):
+    return np.concatenate([t[0] for t in touches]), np.concatenate([t[1] for t in touches])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default=str(DEFAULT_MODEL))
+    parser.add_argument("--object", default="mug:1003", help="object spec (unseen: >= 1000)")
+    parser.add_argument("--touches", type=int, default=20)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip-paper", action="store_true", help="skip the paper recipe")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    try:
+        decoder, card = load_decoder(args.model)
+        latents, _ = load_latents(args.model)
+        from touchsdf_sim.objects import load_object
+
+        obj = load_object(args.object)
+    except (ValueError, ImportError) as exc:
+        print(f"bench_latent_fit: error: {exc}", file=sys.stderr)
+        return 1
+    decoder = freeze_for_inference(decoder)
+    mean_latent = latents.mean(0)
+    cpu = dataclass_from_dict(FitConfig, card.get("latent_fit", {}), "card.json:latent_fit")
+    touches = simulate_touches(obj.vertices, obj.faces, args.touches + 1, args.seed)
+    pts, sdf = _stack(touches[: args.touches])
+    more_pts, more_sdf = _stack(touches)
+    mesh_cfg = MeshingConfig(resolution=128, coarse_resolution=16, bf16=True)
+    print(f"{args.object}: {args.touches} touches, {len(pts)} points; "
+          f"{torch.get_num_threads()} threads; decoder width {decoder.config.hidden_width}")
+
+    def report(name, res):
+        mesh = mesh_decoder(decoder, res.latent, mesh_cfg)
+        cd = mesh_metrics(mesh.vertices, mesh.faces, obj.vertices, obj.faces)["chamfer_distance"]
+        print(f"{name:>34}: {res.time_s:6.2f} s, {res.iterations:4d} iterations, "
+              f"loss {res.loss:.5f}, CD {cd:.5f}", flush=True)
+        return cd
+
+    fit_latent(decoder, pts[:256], sdf[:256], replace(cpu, max_iterations=5),
+               mean_latent=mean_latent)  # warm-up (oneDNN kernels)
+    t_cpu = fit_latent(decoder, pts, sdf, cpu, mean_latent=mean_latent)
+    report("full fit, cpu recipe", t_cpu)
+    inc = fit_latent(decoder, more_pts, more_sdf, cpu, init_latent=t_cpu.latent)
+    report("+1 touch warm start, cpu recipe", inc)
+    cold = fit_latent(decoder, more_pts, more_sdf, cpu, mean_latent=mean_latent)
+    report("+1 touch cold start, cpu recipe", cold)
+    if not args.skip_paper:
+        paper = fit_latent(decoder, pts, sdf, PAPER, mean_latent=mean_latent)
+        report("full fit, paper recipe", paper)
+        print(f"cpu recipe vs paper recipe: {paper.time_s / t_cpu.time_s:.1f}x faster")
+    print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
+          f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""Test-time optimisation (TouchSDF appendix E): fit only the latent code of a frozen decoder.
+
+Given points in the normalised object frame and their target signed distances (0 on the
+touched surface, +-offsets along the surface normals), minimise
+
+    clamped L1 (clamp delta) of decoder(points, z) vs targets  +  reg_weight * ||z||^2
+
+with Adam over z alone. The paper's recipe is lr 5e-4 and at most 1000 iterations; on a CPU
+the fit is kept fast by bf16 autocast, a random subset of points per iteration, a shared
+latent code (the decoder multiplies it once, not once per point) and early stopping once the
+windowed loss stops falling. A warm start from the previous fit (one more touch) converges in
+far fewer iterations, so it has its own iteration cap.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from .losses import clamped_l1, latent_regulariser
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Latent fit recipe (loss in normalised frame units)."""
+
+    lr: float = 5e-4  # Adam learning rate on the latent code
+    max_iterations: int = 1000  # cold start (mean or random initial latent)
+    max_iterations_warm: int = 1000  # warm start from a given latent
+    lr_warm: float | None = None  # warm-start learning rate (near the optimum); None = lr
+    clamp: float = 0.1  # clamped L1 delta (as in training)
+    reg_weight: float = 1e-4  # weight of ||z||^2 (DeepSDF's code_reg_lambda)
+    init: str = "mean"  # "mean" (mean training latent) or "random" (N(0, init_std^2))
+    init_std: float = 0.01
+    scheduler: str = "plateau"  # "plateau" (ReduceLROnPlateau on the windowed loss) or "none"
+    lr_factor: float = 0.5  # plateau: multiply lr by this ...
+    lr_patience: int = 5  # ... after this many windows without improvement
+    points_per_iteration: int = 0  # random subset per iteration; 0 = all points
+    bf16: bool = True  # bfloat16 autocast of the decoder on CPU
+    window: int = 20  # iterations per loss window (early stop and scheduler)
+    tol: float = 0.0  # stop when the windowed loss falls by less than tol (relative); 0 = off
+    min_iterations: int = 0  # never stop earlier than this
+    seed: int = 0  # point subsets and random init
+
+    def __post_init__(self) -> None:
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.lr_warm is not None and not self.lr_warm > 0:
+            raise ValueError(f"lr_warm must be > 0 or null, got {self.lr_warm}")
+        if self.max_iterations < 1 or self.max_iterations_warm < 1:
+            raise ValueError("max_iterations and max_iterations_warm must be >= 1")
+        if not self.clamp > 0:
+            raise ValueError(f"clamp must be > 0, got {self.clamp}")
+        if self.reg_weight < 0:
+            raise ValueError(f"reg_weight must be >= 0, got {self.reg_weight}")
+        if self.init not in ("mean", "random"):
+            raise ValueError(f"init must be 'mean' or 'random', got {self.init!r}")
+        if self.scheduler not in ("plateau", "none"):
+            raise ValueError(f"scheduler must be 'plateau' or 'none', got {self.scheduler!r}")
+        if not 0 < self.lr_factor < 1 or self.lr_patience < 0:
+            raise ValueError("lr_factor must be in (0, 1) and lr_patience >= 0")
+        if self.points_per_iteration < 0 or self.window < 1 or self.tol < 0:
+            raise ValueError("points_per_iteration >= 0, window >= 1 and tol >= 0 required")
+
+
+@dataclass
+class FitResult:
+    """Outcome of one latent fit."""
+
+    latent: torch.Tensor  # (latent_size,) float32
+    loss: float  # final objective on all points (clamped L1 + regulariser)
+    iterations: int
+    time_s: float
+    loss_history: list[float] = field(default_factory=list)  # per-iteration objective
+    converged: bool = False  # stopped early by the tolerance test
+
+
+def initial_latent(
+    config: FitConfig, latent_size: int, mean_latent: torch.Tensor | None
+) -> torch.Tensor:
+    """Starting code of a cold fit: the mean training latent, or N(0, init_std^2)."""
+    if config.init == "mean":
+        if mean_latent is None:
+            raise ValueError("init 'mean' needs the mean training latent (mean_latent)")
+        z = mean_latent.detach().float().reshape(-1).clone()
+        if z.shape[0] != latent_size:
+            raise ValueError(f"mean_latent has {z.shape[0]} values, decoder expects {latent_size}")
+        return z
+    gen = torch.Generator().manual_seed(config.seed)
+    return torch.randn(latent_size, generator=gen) * config.init_std
+
+
+def _check_inputs(points: np.ndarray | torch.Tensor, sdf: np.ndarray | torch.Tensor):
+    p = torch.as_tensor(np.asarray(points, dtype=np.float32))
+    s = torch.as_tensor(np.asarray(sdf, dtype=np.float32))
+    if p.dim() != 2 or p.shape[1] != 3 or len(p) == 0:
+        raise ValueError(f"points must have shape (N, 3) with N >= 1, got {tuple(p.shape)}")
+    if s.shape != (len(p),):
+        raise ValueError(f"sdf must have shape ({len(p)},), got {tuple(s.shape)}")
+    if not (torch.isfinite(p).all() and torch.isfinite(s).all()):
+        raise ValueError("points or sdf contain NaN or inf")
+    return p.contiguous(), s.contiguous()
+
+
+def fit_latent(
+    decoder: torch.nn.Module,
+    points: np.ndarray | torch.Tensor,
+    sdf: np.ndarray | torch.Tensor,
+    config: FitConfig | None = None,
+    mean_latent: torch.Tensor | None = None,
+    init_latent: torch.Tensor | None = None,
+) -> FitResult:
+    """Optimise a latent code so that decoder(points, z) ~ sdf; decoder weights stay frozen.
+
+    ``init_latent`` warm-starts (with ``lr_warm`` and ``max_iterations_warm``); otherwise the
+    start is chosen by ``config.init``. Respects ``torch.get_num_threads()``.
+    """
+    config = config or FitConfig()
+    t0 = time.perf_counter()
+    p_all, s_all = _check_inputs(points, sdf)
+    latent_size = decoder.config.latent_size
+    if init_latent is not None:
+        z0 = init_latent.detach().float().reshape(-1).clone()
+        if z0.shape[0] != latent_size:
+            raise ValueError(f"init_latent has {z0.shape[0]} values, decoder expects {latent_size}")
+        max_it = config.max_iterations_warm
+        lr = config.lr_warm if config.lr_warm is not None else config.lr
+    else:
+        z0 = initial_latent(config, latent_size, mean_latent)
+        max_it = config.max_iterations
+        lr = config.lr
+    latent = z0.requires_grad_(True)
+
+    was_training = decoder.training
+    grad_flags = [p.requires_grad for p in decoder.parameters()]
+    decoder.eval()
+    for p in decoder.parameters():
+        p.requires_grad_(False)
+
+    opt = torch.optim.Adam([latent], lr=lr)
+    sched = None
+    if config.scheduler == "plateau":
+        sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
+            opt, factor=config.lr_factor, patience=config.lr_patience
+        )
+    gen = torch.Generator().manual_seed(config.seed)
+    n = len(p_all)
+    k = config.points_per_iteration if 0 < config.points_per_iteration < n else n
+    history: list[float] = []
+    converged = False
+    w = config.window
+    try:
+        for it in range(max_it):
+            if k < n:
+                idx = torch.randperm(n, generator=gen)[:k]
+                p, s = p_all[idx], s_all[idx]
+            else:
+                p, s = p_all, s_all
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+                pred = decoder(p, latent)
+            loss = clamped_l1(pred, s, config.clamp) + latent_regulariser(latent, config.reg_weight)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            history.append(float(loss.detach()))
+            if (it + 1) % w == 0:
+                recent = float(np.mean(history[-w:]))
+                if sched is not None:
+                    sched.step(recent)
+                if config.tol > 0 and it + 1 >= max(config.min_iterations, 2 * w):
+                    before = float(np.mean(history[-2 * w : -w]))
+                    if before <= 0 or (before - recent) / before < config.tol:
+                        converged = True
+                        break
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+            pred = torch.cat([decoder(c, latent) for c in p_all.split(16384)])
+            reg = latent_regulariser(latent, config.reg_weight)
+            final = float(clamped_l1(pred, s_all, config.clamp) + reg)
+    finally:
+        for p, flag in zip(decoder.parameters(), grad_flags, strict=True):
+            p.requires_grad_(flag)
+        decoder.train(was_training)
+    if not math.isfinite(final):
+        raise ValueError("latent fit diverged (non-finite loss)")
+    return FitResult(
+        latent=latent.detach().clone(),
+        loss=final,
+        iterations=len(history),
+        time_s=time.perf_counter() - t0,
+        loss_history=history,
+        converged=converged,
+    )
