@@ -173,10 +173,20 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
             "final_meshing_s": recon.meshing_time,
         },
         "settings": {"touches": args.touches, "rate_hz": args.rate, "seed": args.seed,
-                     "mode": args.mode or "(perception.yaml)"},
+                     "mode": perception_mode(args)},
     }
     (output / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
     return metrics
+
+
+def perception_mode(args) -> str:
+    """The perception mode of the session: --mode, else what config/perception.yaml says."""
+    if args.mode:
+        return args.mode
+    import yaml
+
+    params = yaml.safe_load(share_file("touchsdf_bringup", "config", "perception.yaml").read_text())
+    return params["/**"]["ros__parameters"]["mode"]
 
 
 def _finite(x: float) -> float | None:
