@@ -66,7 +66,8 @@ def test_replayed_bag_reconstructs_as_well_as_the_live_run(ros_graph):
     ros_graph.wait_for_subscribers("/touchsdf/tactile")
     ros_graph.wait_for_subscribers("/touchsdf/object")
     ros_graph.start("touchsdf_bringup", "bag_play", str(BAG), "--fast", "--topics",
-                    "/touchsdf/tactile", "/touchsdf/object", expect_exit=True)
+                    "/touchsdf/tactile", "/touchsdf/object", "--wait-for-subscribers", "1",
+                    expect_exit=True)
     n = live["touches_used"]
     ros_graph.wait_until(lambda: any(r.num_touches == n for r in recons.messages), 900,
                          f"a reconstruction from all {n} replayed touches")
