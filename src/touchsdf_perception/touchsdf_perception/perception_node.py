@@ -14,13 +14,12 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from touchsdf_msgs_py import array_to_pointcloud2, image_to_array, pose_to_matrix
 from touchsdf_msgs_py import topics as contract
 from touchsdf_msgs_py.node_health import NodeHealth
+from touchsdf_msgs_py.node_main import spin_node
 
 from touchsdf_msgs.msg import LocalSurface, TactileContact
 
@@ -184,25 +183,7 @@ class PerceptionNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    try:
-        node = PerceptionNode()
-    except ValueError as err:  # missing/corrupt checkpoint, bad mode: one line, non-zero exit
-        print(f"perception_node: error: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(PerceptionNode, "perception_node", num_threads=2, argv=argv)
 
 
 if __name__ == "__main__":

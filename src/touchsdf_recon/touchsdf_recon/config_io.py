@@ -1,7 +1,8 @@
-"""YAML <-> dataclass helpers shared by the DeepSDF configs (strict: unknown keys are errors).
+"""YAML <-> dataclass helpers of the DeepSDF configs, and atomic file writes.
 
-Strictness matters because a typo in a YAML key would otherwise silently fall back to a
-default and train or fit a different model than the file claims.
+The strict YAML loading itself (unknown keys are errors: a typo would otherwise silently fall
+back to a default and train or fit a different model than the file claims) is touchsdf_sim's
+``sim_config``, shared by every package.
 """
 
 from __future__ import annotations
@@ -9,80 +10,17 @@ from __future__ import annotations
 import dataclasses
 import os
 import tempfile
-import types
-import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
+from touchsdf_sim.sim_config import from_mapping, load_yaml  # noqa: F401 (re-export)
 
 T = TypeVar("T")
 
 
-def load_yaml(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a YAML mapping; ValueError naming the file when missing, unparsable or not a mapping."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ValueError(f"cannot read YAML file {path}: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path} is not valid YAML: {exc}") from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} must contain a YAML mapping, got {type(data).__name__}")
-    return data
-
-
-def _coerce(value: Any, hint: Any, where: str) -> Any:
-    """Convert a YAML value to the field type (lists -> tuples, ints -> floats)."""
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if origin is typing.Union or origin is types.UnionType:
-        if value is None and type(None) in args:
-            return None
-        non_none = [a for a in args if a is not type(None)]
-        return _coerce(value, non_none[0], where) if len(non_none) == 1 else value
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ValueError(f"{where} must be a list, got {value!r}")
-        item = args[0] if args else Any
-        return tuple(_coerce(v, item, where) for v in value)
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{where} must be a number, got {value!r}")
-        return float(value)
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{where} must be an integer, got {value!r}")
-        return value
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{where} must be true or false, got {value!r}")
-        return value
-    if hint is str:
-        if not isinstance(value, str):
-            raise ValueError(f"{where} must be a string, got {value!r}")
-        return value
-    return value
-
-
 def dataclass_from_dict(cls: type[T], data: dict[str, Any] | None, where: str) -> T:
-    """Build dataclass ``cls`` from a mapping, rejecting unknown keys (``where``: source)."""
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(names)}")
-    kwargs = {k: _coerce(v, hints[k], f"{where}.{k}") for k, v in data.items()}
-    return cls(**kwargs)
+    """Build dataclass ``cls`` from a mapping (None = all defaults), rejecting unknown keys."""
+    return from_mapping(cls, {} if data is None else data, where)
 
 
 def dataclass_to_dict(obj: Any) -> dict[str, Any]:

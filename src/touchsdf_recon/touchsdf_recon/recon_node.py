@@ -15,17 +15,16 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA
 from std_srvs.srv import Trigger
 from touchsdf_msgs_py import arrays_to_mesh, pointcloud2_to_array, pose_to_matrix
 from touchsdf_msgs_py import topics as contract
 from touchsdf_msgs_py.node_health import NodeHealth
+from touchsdf_msgs_py.node_main import spin_node
 from visualization_msgs.msg import Marker
 
 from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
@@ -290,25 +289,7 @@ class ReconNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    try:
-        node = ReconNode()
-    except ValueError as err:  # missing/corrupt model or config: one line, non-zero exit
-        print(f"recon_node: error: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=3)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(ReconNode, "recon_node", num_threads=3, argv=argv)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -20,12 +19,12 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from touchsdf_msgs_py import array_to_image, matrix_to_pose, pose_to_matrix
 from touchsdf_msgs_py import topics as contract
 from touchsdf_msgs_py.node_health import NodeHealth
+from touchsdf_msgs_py.node_main import spin_node
 
 from touchsdf_msgs.msg import ObjectInfo, TactileContact
 from touchsdf_msgs.srv import LoadObject, Touch
@@ -200,6 +199,10 @@ class SimNode(Node):
             response.contact = msg
         return response
 
+    def stop(self) -> None:
+        """Disconnect the PyBullet client (spin_node calls this on shutdown)."""
+        self.session.close()
+
     def _on_load_object(self, request: LoadObject.Request,
                         response: LoadObject.Response) -> LoadObject.Response:
         config = self.session.scene_config
@@ -245,25 +248,7 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    try:
-        node = SimNode()
-    except ValueError as err:  # bad object spec or config: one line, non-zero exit
-        print(f"sim_node: error: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.session.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(SimNode, "sim_node", num_threads=2, argv=argv)
 
 
 if __name__ == "__main__":
