@@ -121,9 +121,15 @@ def test_bad_contacts_are_counted_and_dropped_and_the_node_keeps_serving(ros_gra
     assert [m.touch_id for m in got] == [0, 7], "only the good contacts come out"
 
 
-def test_sim_to_perception_patches_lie_on_the_touched_object(ros_graph):
-    """sim_node -> perception_node (analytic) over DDS: every patch point within 0.5 mm of the
-    ground-truth surface (the analytic baseline is exact up to pixel size and normals)."""
+# Tolerances on the distance of patch points to the true surface, metres: the analytic
+# back-projection is exact up to pixel size; the shipped CNN (test-split CD 0.22 mm^2) is held to
+# a median and a 95th percentile.
+TOLERANCES = {"analytic": {"max": 5e-4}, "cnn": {"median": 5e-4, "p95": 2e-3}}
+
+
+@pytest.mark.parametrize("mode", sorted(TOLERANCES))
+def test_sim_to_perception_patches_lie_on_the_touched_object(ros_graph, mode):
+    """sim_node -> perception_node over DDS: patch points on the ground-truth surface."""
     import igl
     import trimesh
     from touchsdf_msgs_py import pointcloud2_to_array, pose_to_matrix
@@ -134,7 +140,7 @@ def test_sim_to_perception_patches_lie_on_the_touched_object(ros_graph):
     out = ros_graph.collector("/touchsdf/local_surface", LocalSurface, t.LOCAL_SURFACE_QOS)
     objects = ros_graph.collector("/touchsdf/object", ObjectInfo, t.OBJECT_QOS)
     ros_graph.start("touchsdf_perception", "perception_node", namespace="/touchsdf",
-                    params={"mode": "analytic"})
+                    params={"mode": mode})
     ros_graph.wait_for_publishers("/touchsdf/local_surface")  # our reader matched before touches
     ros_graph.start("touchsdf_sim", "sim_node", namespace="/touchsdf",
                     params={"object": "jar:1000", "num_touches": 3, "rate_hz": 10.0,
@@ -148,5 +154,9 @@ def test_sim_to_perception_patches_lie_on_the_touched_object(ros_graph):
         pts = pointcloud2_to_array(patch.points, ("x", "y", "z")).astype(np.float64)
         d2, _, _ = igl.point_mesh_squared_distance(pts, world_vertices,
                                                    np.asarray(mesh.faces, np.int64))
-        assert np.sqrt(d2).max() < 5e-4, (
-            f"touch {patch.touch_id}: patch point {np.sqrt(d2).max() * 1e3:.2f} mm off the surface")
+        d = np.sqrt(d2)
+        measured = {"max": d.max(), "median": np.median(d), "p95": np.percentile(d, 95)}
+        for stat, limit in TOLERANCES[mode].items():
+            assert measured[stat] < limit, (
+                f"{mode} touch {patch.touch_id}: {stat} distance to the surface "
+                f"{measured[stat] * 1e3:.2f} mm >= {limit * 1e3:.2f} mm")
