@@ -11,17 +11,9 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-
-
-def install_prefix() -> Path:
-    """The colcon install tree this package runs from (AMENT_PREFIX_PATH lookup)."""
-    from ament_index_python.packages import get_package_prefix
-
-    return Path(get_package_prefix("touchsdf_bringup")).parent
 
 
 def executable_path(package: str, name: str) -> Path:
@@ -129,7 +121,3 @@ class ProcessGroup:
         for thread in self._threads:
             thread.join(timeout=2.0)
         return codes
-
-
-def print_err(text: str) -> None:
-    print(text, file=sys.stderr, flush=True)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -211,10 +210,3 @@ class Reconstructor:
 
     def to_world(self, vertices: np.ndarray) -> np.ndarray:
         return transform_vertices(vertices, self.pose, self.scale) if len(vertices) else vertices
-
-
-def timed(fn, *args, **kwargs):
-    """(result, seconds) of one call."""
-    started = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - started
