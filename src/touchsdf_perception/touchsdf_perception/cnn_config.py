@@ -117,21 +117,11 @@ class CNNRunConfig:
 
 
 def _build(cls: type, section: Any, where: str) -> Any:
-    if section is None:
-        section = {}
-    if not isinstance(section, dict):
-        raise ValueError(f"{where}: expected a mapping, got {type(section).__name__}")
-    names = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(section) - set(names))
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {unknown} (known: {sorted(names)})")
-    kwargs = {}
-    for key, value in section.items():
-        if isinstance(value, list):
-            value = tuple(value)
-        kwargs[key] = value
+    """Strict dataclass from a YAML section (the project's one loader, touchsdf_sim.sim_config)."""
+    from touchsdf_sim.sim_config import from_mapping
+
     try:
-        return cls(**kwargs)
+        return from_mapping(cls, {} if section is None else section, where)
     except TypeError as exc:
         raise ValueError(f"{where}: {exc}") from None
 
