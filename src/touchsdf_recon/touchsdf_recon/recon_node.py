@@ -113,6 +113,11 @@ class ReconNode(Node):
             self.health.reject("bad_object", str(err))
             return
         with self._state:
+            same = (self.object is not None and self.object.object_id == msg.object_id
+                    and self.recon.scale == msg.scale and np.allclose(self.recon.pose, pose))
+            if same:  # the same placement again (a second latched publisher): keep the touches
+                self.health.count("objects_repeated")
+                return
             self.object, self.ground_truth = msg, truth
             self.recon.set_object(pose, msg.scale)
         self.health.count("objects")
