@@ -82,3 +82,21 @@ def test_reconstruct_object_bad_input_exits_with_one_line(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert done.returncode != 0
     assert "reconstruct_object: error:" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_latent_projection_separates_clusters_and_writes_the_figure(tmp_path):
+    import numpy as np
+
+    from touchsdf_bringup.latent_projection import project
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 0.01, (20, 16)) + 1.0
+    b = rng.normal(0, 0.01, (20, 16)) - 1.0
+    xy, ratio = project(np.concatenate([a, b]))
+    assert ratio[0] > 0.9, "two far clusters: the first component explains nearly everything"
+    assert (xy[:20, 0] > 0).all() != (xy[20:, 0] > 0).all(), "clusters on opposite sides of PC 1"
+    out = tmp_path / "latent.png"
+    done = subprocess.run([tool("latent_projection"), "--output", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert out.stat().st_size > 10000 and "150 codes" in done.stdout

@@ -40,6 +40,7 @@ setup(
             "bringup = touchsdf_bringup.bringup:main",
             "reconstruct_object = touchsdf_bringup.reconstruct_object:main",
             "evaluate = touchsdf_bringup.evaluate:main",
+            "latent_projection = touchsdf_bringup.latent_projection:main",
         ],
     },
 )
