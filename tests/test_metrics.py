@@ -100,7 +100,15 @@ def test_sample_surface_rejects_empty_meshes():
 def test_mesh_metrics_of_same_mesh_and_of_shifted_mesh():
     v, f = _unit_sphere_mesh()
     same = mesh_metrics(v, f, v, f, seed=0)
-    assert set(same) == {"chamfer_distance", "chamfer_distance_30k", "fscore_1pct", "fscore_2pct"}
+    assert set(same) == {"chamfer_distance", "chamfer_distance_10k", "chamfer_distance_30k",
+                         "chamfer_floor", "chamfer_floor_10k", "chamfer_floor_30k",
+                         "fscore_1pct", "fscore_2pct"}
+    # a mesh against itself scores its own floor, up to sampling noise, at every sample count
+    for suffix in ("", "_10k", "_30k"):
+        ratio = same[f"chamfer_distance{suffix}"] / same[f"chamfer_floor{suffix}"]
+        assert 0.8 < ratio < 1.25, f"CD{suffix or ' 2048'} of a mesh to itself is {ratio:.2f}x its floor"
+    assert same["chamfer_floor_30k"] < same["chamfer_floor_10k"] < same["chamfer_floor"], \
+        "the floor must fall with the sample count"
     # sampling noise only: for n uniform samples on area A the mean squared nearest-neighbour
     # distance between two independent samples is ~ A / (pi n) per direction
     area = trimesh.Trimesh(v, f).area

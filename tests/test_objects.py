@@ -257,12 +257,15 @@ def test_saved_obj_loads_back(tmp_path) -> None:
     mug = generated("mug", 0)
     path = tmp_path / "mug.obj"
     save_obj(path, mug.vertices, mug.faces)
-    loaded = load_object(str(path))
-    assert loaded.object_id == f"file:{path.resolve()}" and loaded.category == "unknown"
+    loaded = load_object(f"{path}@up=y")  # saved in our +Y-up frame, not REP-103's Z up
+    assert loaded.object_id == f"file:{path.resolve()}@up=y" and loaded.category == "unknown"
     assert not loaded.repaired and len(loaded.faces) == len(mug.faces)
     np.testing.assert_allclose(loaded.vertices, mug.vertices, atol=1e-8)
     again = load_object(loaded.object_id)
     assert np.array_equal(again.vertices, loaded.vertices), "object_id does not round-trip"
+    z_up = load_object(str(path))  # files are Z up unless told (REP-103)
+    np.testing.assert_allclose(z_up.vertices @ y_up_to_z_up().T, mug.vertices, atol=1e-8,
+                               err_msg="a mesh file by path is not read as Z up (REP-103)")
 
 
 @pytest.mark.parametrize("suffix", ["stl", "ply", "off", "glb"])
@@ -273,7 +276,8 @@ def test_other_mesh_formats_load(tmp_path, suffix: str) -> None:
     mesh = load_object(str(path))
     assert_clean(mesh)
     extent = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
-    np.testing.assert_allclose(extent / extent[0], [1.0, 2.0, 3.0], atol=1e-6)
+    # a file is Z up (REP-103): its z extent (3) is our height (+Y), its y (2) our depth (z)
+    np.testing.assert_allclose(extent / extent[0], [1.0, 3.0, 2.0], atol=1e-6)
 
 
 def test_non_watertight_file_is_repaired_and_flagged(tmp_path, caplog) -> None:
@@ -287,7 +291,7 @@ def test_non_watertight_file_is_repaired_and_flagged(tmp_path, caplog) -> None:
     assert_clean(mesh, max_faces=2000)
     assert "not one watertight piece" in caplog.text, "repair should be logged"
     extent = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
-    np.testing.assert_allclose(extent / extent[0], [1.0, 0.5, 0.25], atol=0.03)
+    np.testing.assert_allclose(extent / extent[0], [1.0, 0.25, 0.5], atol=0.03)  # Z up
 
 
 @pytest.mark.parametrize(
@@ -330,7 +334,8 @@ def test_pybullet_duck_and_mug_load() -> None:
     assert mug.category == "mug" and mug.repaired, "mug_col.obj is several pieces: repaired"
     assert_clean(mug, max_faces=3000)
     extent = mug.vertices.max(axis=0) - mug.vertices.min(axis=0)
-    assert extent[1] > extent[0], f"Z-up pybullet mug not turned to +Y up: extents {extent}"
+    assert extent[1] > extent[2], f"Z-up pybullet mug not turned to +Y up: extents {extent}"
+    assert extent[0] > extent[2], f"the mug's handle is not along x: extents {extent}"
 
 
 def test_fake_shapenet_tree_is_listed_and_loaded(tmp_path) -> None:

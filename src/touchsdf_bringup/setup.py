@@ -42,6 +42,7 @@ setup(
             "evaluate = touchsdf_bringup.evaluate:main",
             "latent_projection = touchsdf_bringup.latent_projection:main",
             "load_test = touchsdf_bringup.load_test:main",
+            "real_objects = touchsdf_bringup.real_objects:main",
         ],
     },
 )

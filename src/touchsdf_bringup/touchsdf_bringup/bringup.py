@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from touchsdf_sim.object_args import add_object_options, parse_size
 
 from touchsdf_bringup.processes import NodeSpec, ProcessGroup, share_file
 
@@ -49,8 +50,21 @@ def graph_specs(args, output: Path) -> list[NodeSpec]:
     specs.append(NodeSpec("touchsdf_sim", "sim_node", "sim", params_file=config("sim.yaml"),
                           params={"object": args.object, "num_touches": args.touches,
                                   "rate_hz": args.rate, "seed": args.seed,
-                                  "wait_for_subscribers": waiting}))
+                                  "wait_for_subscribers": waiting, **size_params(args)}))
     return specs
+
+
+def size_params(args: argparse.Namespace) -> dict:
+    """sim_node parameters of ``--up-axis`` and ``--size`` (only those given)."""
+    params: dict = {}
+    if getattr(args, "up_axis", None):
+        params["up_axis"] = args.up_axis
+    size = parse_size(getattr(args, "size", None))
+    if size == "native":
+        params["native_size"] = True
+    elif size is not None:
+        params["scale"] = size
+    return params
 
 
 class SessionProbe:
@@ -218,9 +232,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resolution", type=int, default=256, help="final mesh grid")
     parser.add_argument("--timeout", type=float, default=600.0, help="session limit, seconds")
     parser.add_argument("--quiet", action="store_true", help="do not echo node logs")
+    add_object_options(parser)
     args = parser.parse_args(argv)
     if args.touches < 1 or args.rate <= 0:
         print("bringup: error: --touches must be >= 1 and --rate > 0", file=sys.stderr)
+        return 2
+    try:
+        size_params(args)
+    except ValueError as err:
+        print(f"bringup: error: {err}", file=sys.stderr)
         return 2
     output = args.output.resolve()
     output.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import functools
 import json
 import math
 import os
@@ -37,9 +38,11 @@ from pathlib import Path
 
 import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
+from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
 
 TOUCH_COUNTS = (1, 5, 10, 20, 40)
-METRICS = ("chamfer_distance", "chamfer_distance_30k", "fscore_1pct", "fscore_2pct")
+METRICS = ("chamfer_distance", "chamfer_distance_10k", "chamfer_distance_30k", "chamfer_floor",
+           "chamfer_floor_10k", "chamfer_floor_30k", "fscore_1pct", "fscore_2pct")
 BASELINES = ("points", "convex_hull", "nearest_training_shape")
 
 
@@ -60,8 +63,19 @@ def run_key(spec: str, seed: int, rotation: tuple[str, float] | None = None) -> 
     return key if rotation is None else f"{key}__rot{rotation[0]}{rotation[1]:g}"
 
 
+@functools.lru_cache(maxsize=1)
+def _real_splits() -> dict[str, str]:
+    from touchsdf_sim.mesh_sources import real_objects
+
+    return {o.spec: o.split for o in real_objects()}
+
+
 def split_of(object_id: str) -> str:
-    """'seen' (training instances 0-499), 'unseen' (1000+) or 'other'."""
+    """'seen' (training instances 0-499), 'unseen' (1000+), 'real-train' / 'real-test' (the
+    catalogued real meshes, config/real_objects.yaml) or 'other'."""
+    base = object_id.split("@", 1)[0]
+    if base in _real_splits():
+        return f"real-{_real_splits()[base]}"
     tail = object_id.rsplit(":", 1)[-1]
     instance = int(tail) if ":" in object_id and tail.isdigit() else -1
     return "seen" if 0 <= instance < 500 else ("unseen" if instance >= 1000 else "other")
@@ -118,7 +132,7 @@ def _one_run(job: dict) -> dict:
                  accessible_only=job["accessible_only"],
                  arm="xarm6" if job["accessible_only"] else "none",
                  checkpoints=job["touches"], recon_config=config, progress=False,
-                 baselines=job["baselines"], object_rotation=rotation)
+                 baselines=job["baselines"], object_rotation=rotation, scale=job.get("size"))
     out = _jsonable({**result.metrics, "setup": job["setup"]})
     path = Path(job["out"])
     if job["gallery"]:
@@ -144,8 +158,11 @@ def rows_of(run: dict) -> list[dict]:
     return rows
 
 
-def summarise(rows: list[dict], metric: str = "chamfer_distance") -> str:
-    """Markdown table: mean +- std of metric per category (rows) and touch count (columns)."""
+def summarise(rows: list[dict], metric: str = "chamfer_distance_30k") -> str:
+    """Markdown table: mean +- std of metric per category (rows) and touch count (columns).
+
+    The std is the population std (numpy's default, ddof 0) over the runs of a cell.
+    """
     touches = sorted({r["touches"] for r in rows})
     cats = sorted({r["category"] for r in rows})
     cell: dict = defaultdict(list)
@@ -158,10 +175,23 @@ def summarise(rows: list[dict], metric: str = "chamfer_distance") -> str:
     lines = [head, "|" + "---|" * (len(touches) + 1)]
     for cat in [*cats, "mean"]:
         vals = [cell.get((cat, t), []) for t in touches]
-        text = [f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "-" for v in vals]
+        digits = 3 if metric.startswith("fscore") else 5
+        text = [f"{np.mean(v):.{digits}f} ± {np.std(v):.{digits}f}" if v else "-" for v in vals]
         name = f"**{cat}**" if cat == "mean" else cat
         lines.append(f"| {name} | " + " | ".join(text) + " |")
     return "\n".join(lines)
+
+
+def floor_line(rows: list[dict]) -> str:
+    """The mean CD floors (two samplings of the true surface) at each sample count."""
+    parts = []
+    for n, key in ((2048, "chamfer_floor"), (10000, "chamfer_floor_10k"),
+                   (30000, "chamfer_floor_30k")):
+        v = [r[key] for r in rows if r.get(key) is not None and math.isfinite(r[key])]
+        if v:
+            parts.append(f"{np.mean(v):.5f} ({n} samples)")
+    return ("Floors, what a perfect reconstruction would score (CD between two samplings of the "
+            "true surface), mean over the runs: " + ", ".join(parts) + "." if parts else "")
 
 
 def baseline_table(rows: list[dict], touches: int) -> str:
@@ -255,15 +285,15 @@ def curve_figure(rows: list[dict], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4.5))
     by_cat: dict = defaultdict(lambda: defaultdict(list))
     for r in rows:
-        if r["chamfer_distance"] is not None:
-            by_cat[r["category"]][r["touches"]].append(r["chamfer_distance"])
+        value = r.get("chamfer_distance_30k")
+        if value is not None and math.isfinite(value):
+            by_cat[r["category"]][r["touches"]].append(value)
     for cat, series in sorted(by_cat.items()):
         t = sorted(series)
         ax.plot(t, [np.mean(series[k]) for k in t], "o-", label=cat)
-    ax.axhline(0.005, color="k", ls="--", lw=1, label="TouchSDF paper, 20 touches (0.005)")
     ax.set_yscale("log")
     ax.set_xlabel("touches")
-    ax.set_ylabel("Chamfer distance (2048 samples)")
+    ax.set_ylabel("Chamfer distance (30000 samples)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -295,9 +325,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="evaluate", description=__doc__.split("\n\n")[0])
     parser.add_argument("--categories", nargs="+",
                         default=["bowl", "bottle", "camera", "jar", "guitar", "mug"])
-    parser.add_argument("--instances", default="1000-1002", help="e.g. 1000-1004 (unseen)")
+    parser.add_argument("--instances", default="1000-1002",
+                        help="e.g. 1000-1004 (unseen), or none for no procedural objects")
     parser.add_argument("--objects", nargs="*", default=[],
                         help="extra object specs or mesh files (added to categories x instances)")
+    parser.add_argument("--real", choices=("train", "test"), default=None,
+                        help="add the catalogued real meshes of that split "
+                        "(config/real_objects.yaml; of --categories only)")
     parser.add_argument("--touches", nargs="+", type=int, default=list(TOUCH_COUNTS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--mode", choices=("cnn", "analytic", "flat_disc"), default="cnn")
@@ -314,12 +348,19 @@ def main(argv: list[str] | None = None) -> int:
                         help="also keep meshes and patches and draw one object per category")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--output", type=Path, required=True)
+    add_object_options(parser)
     args = parser.parse_args(argv)
     try:
         from touchsdf_bringup.reconstruct_object import parse_rotation
 
-        specs = [f"{c}:{i}" for c in args.categories for i in parse_instances(args.instances)]
-        specs += args.objects
+        instances = [] if args.instances == "none" else parse_instances(args.instances)
+        specs = [f"{c}:{i}" for c in args.categories for i in instances]
+        if args.real:
+            from touchsdf_sim.mesh_sources import real_objects
+
+            specs += [o.spec for o in real_objects(args.real) if o.category in args.categories]
+        specs += [object_spec(s, args) for s in args.objects]
+        size = parse_size(args.size)
         rotations = list(dict.fromkeys(parse_rotation(r) for r in args.rotations))
         if not specs or min(args.touches) < 1 or args.workers < 1:
             raise ValueError("need objects, touch counts >= 1 and workers >= 1")
@@ -331,6 +372,8 @@ def main(argv: list[str] | None = None) -> int:
     # what a stored run must have been made with to be reused (runs without it predate the check)
     setup = {"mode": args.mode, "accessible_only": not args.whole_surface,
              "deepsdf_dir": args.deepsdf_dir, "recon_config": args.recon_config}
+    if size is not None:  # runs without it were made at the default size
+        setup["size"] = size
     jobs, done, gallery_runs = [], [], []
     for spec in specs:
         for seed in args.seeds:
@@ -350,7 +393,8 @@ def main(argv: list[str] | None = None) -> int:
                              "baselines": args.baselines, "recon_config": args.recon_config,
                              "rotation": rotation, "deepsdf_dir": args.deepsdf_dir,
                              "gallery": args.gallery is not None, "setup": setup,
-                             "threads": 1 if args.workers > 1 else 2, "out": str(out)})
+                             "threads": 1 if args.workers > 1 else 2, "out": str(out),
+                             "size": size})
     from tqdm import tqdm
 
     started, failures = time.perf_counter(), []
@@ -388,9 +432,14 @@ def main(argv: list[str] | None = None) -> int:
         by_rotation[(r["rotation_axis"], r["rotation_deg"])].append(r)
     for rot, group in sorted(by_rotation.items(), key=lambda kv: (kv[0][0] != "none", kv[0])):
         pose = f" ({rotation_label(*rot)} pose)" if len(by_rotation) > 1 else ""
-        summary += ["", f"Chamfer distance (2048 samples, normalised frame), mean ± std{pose}:",
-                    "", summarise(group), "", f"F-score at 1 % of the diagonal{pose}:", "",
-                    summarise(group, "fscore_1pct")]
+        summary += ["", f"Chamfer distance (30000 samples, normalised frame), mean ± std{pose}:",
+                    "", summarise(group), "",
+                    f"F-score at 1 % of the diagonal (30000 samples){pose}:", "",
+                    summarise(group, "fscore_1pct"), "",
+                    f"Chamfer distance with 10000 samples{pose}:", "",
+                    summarise(group, "chamfer_distance_10k"), "",
+                    f"Chamfer distance with 2048 samples (TouchSDF's tables){pose}:", "",
+                    summarise(group, "chamfer_distance"), "", floor_line(group)]
     ref_touches = 20 if 20 in args.touches else max(args.touches)
     canonical_rows = by_rotation.get(("none", 0.0)) or rows
     table = baseline_table(canonical_rows, ref_touches)

@@ -127,3 +127,39 @@ def cd_curve_figure(path: Path, touches: list[int], cds: list[float], title: str
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def aligned_set_figure(path: Path, objects: list[tuple[str, np.ndarray, np.ndarray]],
+                       title: str, columns: int = 5, max_faces: int = 2500, dpi: int = 80
+                       ) -> Path:
+    """Each object in its canonical frame: a 3-D view above a top view (x right, z down the
+    page, as seen from +Y) with the +X and +Z axes drawn, so a handle off +X or a lens off +Z
+    shows at a glance."""
+    if not objects:
+        raise ValueError("aligned_set_figure: no objects")
+    rows = -(-len(objects) // columns)
+    fig = plt.figure(figsize=(2.6 * columns, 5.0 * rows + 0.5))
+    for k, (name, vertices, faces) in enumerate(objects):
+        r, c = divmod(k, columns)
+        ax = fig.add_subplot(2 * rows, columns, 2 * r * columns + c + 1, projection="3d")
+        _mesh_axes(ax, vertices, faces, "#9a9a9a", name, max_faces)
+        ax = fig.add_subplot(2 * rows, columns, (2 * r + 1) * columns + c + 1)
+        order = np.argsort(vertices[:, 1])  # draw low points first, the rim on top
+        ax.scatter(vertices[order, 0], vertices[order, 2], c=vertices[order, 1], s=0.3,
+                   cmap="viridis")
+        ax.annotate("", xy=(0.45, 0.0), xytext=(0.0, 0.0),
+                    arrowprops={"arrowstyle": "->", "color": "#c44e3d"})
+        ax.annotate("", xy=(0.0, 0.45), xytext=(0.0, 0.0),
+                    arrowprops={"arrowstyle": "->", "color": "#3d7fc4"})
+        ax.text(0.46, 0.0, "+x", color="#c44e3d", fontsize=8, va="center")
+        ax.text(0.0, 0.47, "+z", color="#3d7fc4", fontsize=8, ha="center")
+        ax.set_xlim(-0.55, 0.55)
+        ax.set_ylim(0.55, -0.55)  # +z down the page: the view from above (+Y)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(title, fontsize=13)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

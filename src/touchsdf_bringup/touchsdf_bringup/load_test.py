@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
+from touchsdf_sim.object_args import add_object_options, object_spec
 
 
 @dataclass
@@ -272,13 +273,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--drain-timeout", type=float, default=300.0)
     parser.add_argument("--output", type=Path, required=True)
     parser.add_argument("--echo", action="store_true", help="stream the nodes' logs")
+    add_object_options(parser, size=False)
     args = parser.parse_args(argv)
     if not (args.rate > 0 and args.duration > 0 and args.distinct > 0):
         print("load_test: error: --rate, --duration and --distinct must be > 0", file=sys.stderr)
         return 2
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     try:
-        report = run(args.rate, args.duration, args.output, object_spec=args.object,
+        report = run(args.rate, args.duration, args.output,
+                     object_spec=object_spec(args.object, args),
                      distinct=args.distinct, seed=args.seed,
                      drain_timeout_s=args.drain_timeout, echo=args.echo)
     except (RuntimeError, ValueError) as err:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
+from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
 
 DEFAULT_CHECKPOINTS = (1, 5, 10, 20, 40)
 
@@ -60,29 +61,26 @@ def parse_rotation(text: str) -> tuple[str, float] | None:
     return axis, value
 
 
-def source_frame(spec: str) -> tuple[np.ndarray, float]:
-    """(centre, diagonal) mapping normalised -> the input file's frame (identity for specs)."""
-    path = Path(spec)
-    if not path.is_file():
-        return np.zeros(3), 1.0
-    import trimesh
-    from touchsdf_sim.objects import normalise
+def source_frame(spec: str) -> np.ndarray:
+    """4x4 from the normalised frame to the input file's own frame (identity for other specs)."""
+    from touchsdf_sim.objects import load_object
 
-    mesh = trimesh.load(path, process=False, force="mesh")
-    _, centre, scale = normalise(np.asarray(mesh.vertices))
-    return np.asarray(centre, dtype=np.float64), float(scale)
+    obj = load_object(spec)
+    return np.eye(4) if obj.to_source is None else np.asarray(obj.to_source)
 
 
 def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         accessible_only: bool = True, arm: str = "xarm6", checkpoints=DEFAULT_CHECKPOINTS,
         recon_config=None, final_resolution: int | None = None, max_attempts_per_touch: int = 10,
         model_dir: str | None = None, progress: bool = True,
-        baselines: bool = False, object_rotation: tuple[str, float] | None = None) -> RunResult:
+        baselines: bool = False, object_rotation: tuple[str, float] | None = None,
+        scale: float | str | None = None) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count.
 
     ``object_rotation`` (axis, degrees) turns the simulated object and the ground truth the same
     way; the reconstruction is not told. A ``{category}`` in ``recon_config.model_dir`` becomes
-    the object's category (one DeepSDF model per category, appendix Table 5).
+    the object's category (one DeepSDF model per category, appendix Table 5). ``scale``: the
+    placed size (metres, "native" or None for the scene's 0.2 m).
     """
     from touchsdf_perception.perception_node import shipped_model_dir
     from touchsdf_perception.predictor import PatchPredictor
@@ -103,7 +101,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         recon_config = dataclasses.replace(
             recon_config, model_dir=recon_config.model_dir.replace("{category}", truth.category))
     session = SimSession(object_spec, seed=seed, arm=arm, accessible_only=accessible_only,
-                         object_rotation=object_rotation)
+                         object_rotation=object_rotation, scale=scale)
     predictor = PatchPredictor(mode, (model_dir or str(shipped_model_dir())) if mode == "cnn"
                                else None)
     recon = Reconstructor(recon_config)
@@ -209,8 +207,8 @@ def write_outputs(result: RunResult, output: Path, object_spec: str) -> None:
     output.mkdir(parents=True, exist_ok=True)
     vertices, faces = result.mesh_normalised
     if len(faces):
-        centre, scale = source_frame(object_spec)
-        write_mesh(output / "mesh.obj", vertices * scale + centre, faces)
+        to_source = source_frame(object_spec)
+        write_mesh(output / "mesh.obj", vertices @ to_source[:3, :3].T + to_source[:3, 3], faces)
         write_mesh(output / "mesh_normalised.obj", vertices, faces)
     tmp = output / f".metrics.json.{os.getpid()}"
     tmp.write_text(json.dumps(_jsonable(result.metrics), indent=1) + "\n")
@@ -247,11 +245,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rotation", default="none",
                         help="AXIS:DEG: turn the object about its normalised x, y or z axis "
                         "(the reconstruction still assumes the canonical pose)")
+    add_object_options(parser)
     args = parser.parse_args(argv)
     try:
         if args.touches < 1:
             raise ValueError("--touches must be >= 1")
         rotation = parse_rotation(args.rotation)
+        spec = object_spec(args.object, args)
+        size = parse_size(args.size)
     except ValueError as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)
         return 2
@@ -259,12 +260,12 @@ def main(argv: list[str] | None = None) -> int:
         from touchsdf_recon.reconstructor import ReconConfig
 
         config = ReconConfig.from_yaml(args.recon_config)
-        result = run(args.object, args.touches, args.seed, mode=args.mode,
+        result = run(spec, args.touches, args.seed, mode=args.mode,
                      accessible_only=not args.whole_surface,
                      arm="none" if args.whole_surface else args.arm, recon_config=config,
                      final_resolution=args.resolution, model_dir=args.model_dir,
-                     object_rotation=rotation)
-        write_outputs(result, args.output, args.object)
+                     object_rotation=rotation, scale=size)
+        write_outputs(result, args.output, spec)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)
         return 1

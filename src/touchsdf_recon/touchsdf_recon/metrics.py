@@ -11,13 +11,17 @@ distinguishable from NaN, which the project reserves for "no ground truth availa
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 CD_SAMPLES = 2048  # TouchSDF's setting
+CD_SAMPLES_10K = 10000  # what TouchSDF's evaluation code is reported to use
 CD_SAMPLES_30K = 30000  # DeepSDF's setting
+#: sample count -> metric key suffix ("" for 2048, kept for the older CSVs' column names)
+CD_SAMPLE_KEYS = {CD_SAMPLES: "", CD_SAMPLES_10K: "_10k", CD_SAMPLES_30K: "_30k"}
 
 
 def _as_points(a: np.ndarray, name: str) -> np.ndarray:
@@ -114,6 +118,27 @@ def fscore(pred: np.ndarray, gt: np.ndarray, threshold: float) -> float:
     return 2.0 * precision * recall / (precision + recall)
 
 
+def chamfer_floor(gt_vertices: np.ndarray, gt_faces: np.ndarray, n: int, seed: int = 0) -> float:
+    """CD between two independent samplings of the same surface, n points each.
+
+    What a perfect reconstruction would score at that sample count: with 2048 samples it is
+    close to the values of good fits (a bowl: CD 0.0004 at 2048 samples, 0.00005 at 30000), so
+    a CD means little without its floor beside it.
+    """
+    key = (hashlib.sha1(np.ascontiguousarray(gt_vertices, np.float64).tobytes()
+                        + np.ascontiguousarray(gt_faces, np.int64).tobytes()).hexdigest(), n, seed)
+    if key not in _FLOORS:
+        ss = np.random.SeedSequence([seed, n, 0xF100]).spawn(2)
+        a, b = (sample_surface(gt_vertices, gt_faces, n, int(s.generate_state(1)[0])) for s in ss)
+        if len(_FLOORS) > 256:
+            _FLOORS.clear()
+        _FLOORS[key] = chamfer_distance(a, b)
+    return _FLOORS[key]
+
+
+_FLOORS: dict[tuple, float] = {}
+
+
 def mesh_metrics(
     pred_vertices: np.ndarray,
     pred_faces: np.ndarray,
@@ -121,22 +146,22 @@ def mesh_metrics(
     gt_faces: np.ndarray,
     seed: int = 0,
 ) -> dict[str, float]:
-    """CD at 2048 and 30000 samples and F-score at 1% / 2% of the diagonal (30000 samples).
+    """CD at 2048, 10000 and 30000 samples, each with its floor, and F@1% / F@2% (30000).
 
     Both meshes must be in the normalised object frame. Empty prediction -> CD inf, F 0.
+    Keys: chamfer_distance (2048), chamfer_distance_10k, chamfer_distance_30k, chamfer_floor,
+    chamfer_floor_10k, chamfer_floor_30k, fscore_1pct, fscore_2pct.
     """
     gt_v, gt_f = _as_mesh(gt_vertices, gt_faces, "ground-truth")
     if is_empty_mesh(gt_v, gt_f):
         raise ValueError("ground-truth mesh is empty")
+    floors = {f"chamfer_floor{suffix}": chamfer_floor(gt_v, gt_f, n, seed)
+              for n, suffix in CD_SAMPLE_KEYS.items()}
     pred_v = np.asarray(pred_vertices, dtype=np.float64).reshape(-1, 3)
     pred_f = np.asarray(pred_faces).reshape(-1, 3)
     if is_empty_mesh(pred_v, pred_f):
-        return {
-            "chamfer_distance": math.inf,
-            "chamfer_distance_30k": math.inf,
-            "fscore_1pct": 0.0,
-            "fscore_2pct": 0.0,
-        }
+        return {**{f"chamfer_distance{suffix}": math.inf for suffix in CD_SAMPLE_KEYS.values()},
+                **floors, "fscore_1pct": 0.0, "fscore_2pct": 0.0}
     pred_v, pred_f = _as_mesh(pred_v, pred_f, "predicted")
     ss = np.random.SeedSequence(seed).spawn(4)
     seeds = [int(s.generate_state(1)[0]) for s in ss]
@@ -144,9 +169,12 @@ def mesh_metrics(
     g2k = sample_surface(gt_v, gt_f, CD_SAMPLES, seeds[1])
     p30k = sample_surface(pred_v, pred_f, CD_SAMPLES_30K, seeds[2])
     g30k = sample_surface(gt_v, gt_f, CD_SAMPLES_30K, seeds[3])
+    # 10k: the first 10000 of the 30k samples (independent uniform draws, so a uniform sample)
     return {
         "chamfer_distance": chamfer_distance(p2k, g2k),
+        "chamfer_distance_10k": chamfer_distance(p30k[:CD_SAMPLES_10K], g30k[:CD_SAMPLES_10K]),
         "chamfer_distance_30k": chamfer_distance(p30k, g30k),
+        **floors,
         "fscore_1pct": fscore(p30k, g30k, 0.01),
         "fscore_2pct": fscore(p30k, g30k, 0.02),
     }

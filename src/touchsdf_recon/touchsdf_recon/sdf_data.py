@@ -221,21 +221,57 @@ def load_samples(path: str | os.PathLike) -> tuple[SdfSamples, dict[str, Any]]:
     return SdfSamples(xyz=xyz.astype(np.float32), sdf=sdf.astype(np.float32), group=group), meta
 
 
-def objects_from_yaml(data: Any, where: str) -> tuple[str, ...]:
+MESH_ENTRY_KEYS = ("path", "up_axis", "category", "align_yaw")
+
+
+def mesh_entry_spec(entry: dict, where: str, base_dir: Path | None = None) -> str:
+    """Object spec of an object-list entry ``{path, up_axis, category, align_yaw}``.
+
+    ``path`` is a mesh file (relative paths are taken from ``base_dir``, the YAML file's folder);
+    ``up_axis`` y|z (default z, REP-103); ``category`` one of the six (default unknown);
+    ``align_yaw`` turns it into the category's canonical yaw (default true when a category is
+    given). The spec carries them as options: ``/abs/mug.stl@up=y,category=mug,align=yes``.
+    """
+    unknown = sorted(set(entry) - set(MESH_ENTRY_KEYS))
+    if unknown or "path" not in entry or not isinstance(entry["path"], str):
+        raise ValueError(f"{where}: a mesh entry needs a string 'path' and only the keys "
+                         f"{list(MESH_ENTRY_KEYS)}; got {sorted(entry)}")
+    path = Path(entry["path"]).expanduser()
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    up = entry.get("up_axis", "z")
+    category = entry.get("category", "unknown")
+    align = entry.get("align_yaw", category != "unknown")
+    if up not in ("y", "z") or not isinstance(align, bool) or not isinstance(category, str):
+        raise ValueError(f"{where}: up_axis must be y or z, align_yaw true or false, category a "
+                         f"string; got {entry}")
+    options = [f"up={up}", f"category={category}", f"align={'yes' if align else 'no'}"]
+    return f"{path.resolve()}@{','.join(options)}"
+
+
+def objects_from_yaml(data: Any, where: str, base_dir: Path | None = None) -> tuple[str, ...]:
     """Object specs from a YAML ``objects`` entry: a list of specs and/or categories x instances.
 
-    Mapping form: ``{categories: [mug, ...], instances: [start, stop], specs: [...]}`` with
-    ``stop`` exclusive.
+    Mapping form: ``{categories: [mug, ...], instances: [start, stop], specs: [...],
+    augmentations: N}`` with ``stop`` exclusive; ``specs`` entries are spec strings or mesh
+    entries (:func:`mesh_entry_spec`); ``augmentations: N`` adds N augmented copies
+    (``@aug=1..N``, touchsdf_sim.augment) of every entry of ``specs``.
     """
     if data is None:
         return ()
     if isinstance(data, list):
-        if not all(isinstance(s, str) for s in data):
-            raise ValueError(f"{where} must be a list of spec strings")
-        return tuple(data)
+        specs_out = []
+        for i, item in enumerate(data):
+            if isinstance(item, dict):
+                specs_out.append(mesh_entry_spec(item, f"{where}[{i}]", base_dir))
+            elif isinstance(item, str):
+                specs_out.append(item)
+            else:
+                raise ValueError(f"{where} must be a list of spec strings or mesh entries")
+        return tuple(specs_out)
     if not isinstance(data, dict):
         raise ValueError(f"{where} must be a list of specs or a mapping")
-    unknown = sorted(set(data) - {"categories", "instances", "specs"})
+    unknown = sorted(set(data) - {"categories", "instances", "specs", "augmentations"})
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {unknown}")
     specs: list[str] = []
@@ -250,8 +286,22 @@ def objects_from_yaml(data: Any, where: str) -> tuple[str, ...]:
         ):
             raise ValueError(f"{where}.instances must be [start, stop) with 0 <= start < stop")
         specs += [f"{c}:{i}" for c in cats for i in range(inst[0], inst[1])]
-    specs += list(objects_from_yaml(data.get("specs"), f"{where}.specs"))
+    explicit = list(objects_from_yaml(data.get("specs"), f"{where}.specs", base_dir))
+    copies = data.get("augmentations", 0)
+    if isinstance(copies, bool) or not isinstance(copies, int) or copies < 0:
+        raise ValueError(f"{where}.augmentations must be an integer >= 0, got {copies!r}")
+    specs += explicit
+    for n in range(1, copies + 1):
+        specs += [_with_option(s, f"aug={n}") for s in explicit]
     return tuple(specs)
+
+
+def _with_option(spec: str, option: str) -> str:
+    """``spec`` with one more ``@key=value`` option, in the canonical option order."""
+    from touchsdf_sim.objects import join_spec, split_spec
+
+    base, options = split_spec(f"{spec},{option}" if "@" in spec else f"{spec}@{option}")
+    return join_spec(base, options)
 
 
 def load_data_spec(path: str | os.PathLike) -> DataSpec:
@@ -263,7 +313,7 @@ def load_data_spec(path: str | os.PathLike) -> DataSpec:
     seed = raw.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool):
         raise ValueError(f"{path}: seed must be an integer")
-    objects = objects_from_yaml(raw.get("objects"), f"{path}:objects")
+    objects = objects_from_yaml(raw.get("objects"), f"{path}:objects", Path(path).parent)
     sampling = dataclass_from_dict(SamplingConfig, raw.get("sampling"), f"{path}:sampling")
     return DataSpec(seed=seed, objects=objects, sampling=sampling)
 

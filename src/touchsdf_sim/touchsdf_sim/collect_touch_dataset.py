@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
 
+from touchsdf_sim import object_args
 from touchsdf_sim.scene import Scene, SceneConfig
 from touchsdf_sim.sim_config import from_mapping, load_yaml, shipped_config_path, to_mapping
 from touchsdf_sim.tactip import TacTipGeometry
@@ -386,7 +387,7 @@ def _cli_spec(args: argparse.Namespace) -> DatasetSpec:
     changes: dict[str, Any] = {}
     if args.objects:
         splits: dict[str, list[str]] = {}
-        for s in args.objects:
+        for s in (object_args.object_spec(o, args) for o in args.objects):
             split = args.split or split_by_convention(s)
             if split is None:
                 raise ValueError(f"object {s}: not a procedural spec, so give --split")
@@ -422,6 +423,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--limit-objects", type=int, help="keep only the first N objects of "
                         "each split (quick runs)")
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    object_args.add_object_options(parser, size=False)
     parser.add_argument("--overwrite", action="store_true", help="discard existing shards")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)

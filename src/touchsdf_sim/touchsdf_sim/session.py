@@ -48,11 +48,25 @@ class ObjectPlacement:
     mesh_path: Path  # ground truth in the normalised frame (OBJ)
 
 
+#: Placed sizes the simulated arm can work with (bounding-box diagonal, metres).
+SCALE_RANGE_M = (0.01, 2.0)
+
+
+def native_scale(obj) -> float:
+    """The object's own bounding-box diagonal as its placed size (metres), range-checked."""
+    size = obj.source_diagonal
+    low, high = SCALE_RANGE_M
+    if size is None or not low <= size <= high:
+        raise ValueError(f"{obj.object_id}: its own size ({size}) is not a diagonal of "
+                         f"{low}-{high} m; the file is not in metres? give a size in metres")
+    return float(size)
+
+
 class SimSession:
     """Scene + touch sampler + seeded target stream + touch numbering."""
 
     def __init__(self, object_spec: str, *, seed: int = 0, arm: str = "xarm6",
-                 accessible_only: bool = True, scale: float | None = None,
+                 accessible_only: bool = True, scale: float | str | None = None,
                  position_xy_m: tuple[float, float] | None = None, yaw_rad: float | None = None,
                  scene_config: SceneConfig | None = None, touch_config: TouchConfig | None = None,
                  geometry: TacTipGeometry | None = None,
@@ -60,7 +74,10 @@ class SimSession:
         """``object_rotation`` (axis, degrees): every loaded object is turned that way about its
         normalised frame (objects.rotate_object) before placing, and the placement (ObjectInfo)
         describes the turned mesh - a recon that assumes the canonical pose sees a rotated
-        object (pose sensitivity, paper Table 3)."""
+        object (pose sensitivity, paper Table 3). ``scale``: metres per normalised unit (the
+        placed bounding-box diagonal), None for the scene config's (0.2 m), or "native" for the
+        mesh's own size (its file's units taken as metres: YCB and the other registry meshes
+        are in metres)."""
         if arm not in ARM_PRESETS:
             raise ValueError(f"arm {arm!r} is not one of {sorted(ARM_PRESETS)}")
         base = scene_config or SceneConfig.from_yaml()
@@ -68,7 +85,10 @@ class SimSession:
         changes: dict = {"use_arm": preset is not None}
         if preset:
             changes["arm"] = dataclasses.replace(base.arm, **preset)
-        if scale is not None:
+        self.native_size = scale == "native"
+        if scale is not None and not self.native_size:
+            if isinstance(scale, str):
+                raise ValueError(f"scale must be a number of metres or 'native', got {scale!r}")
             changes["object_scale"] = float(scale)
         if position_xy_m is not None:
             changes["object_position_m"] = tuple(float(v) for v in position_xy_m)
@@ -93,14 +113,19 @@ class SimSession:
         self.placement: ObjectPlacement | None = None
         self.load(object_spec)
 
-    def load(self, object_spec: str, scene_config: SceneConfig | None = None) -> ObjectPlacement:
-        """Replace the object (ValueError for a bad spec; the old object stays then)."""
+    def load(self, object_spec: str, scene_config: SceneConfig | None = None,
+             native_size: bool | None = None) -> ObjectPlacement:
+        """Replace the object (ValueError for a bad spec; the old object stays then).
+
+        ``native_size``: place it at its own size (None: as the session was made)."""
         from touchsdf_sim.objects import load_object, rotate_object, save_obj
 
         obj = load_object(object_spec)
         if self.object_rotation is not None:
             obj = rotate_object(obj, *self.object_rotation)
         config = scene_config or self.scene_config
+        if self.native_size if native_size is None else native_size:
+            config = dataclasses.replace(config, object_scale=native_scale(obj))
         scene = Scene(obj.vertices, obj.faces, self.geometry, config, obj.object_id, obj.category)
         sampler = TouchSampler(scene, self.touch_config)
         if self.scene is not None:

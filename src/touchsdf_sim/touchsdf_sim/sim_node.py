@@ -28,7 +28,8 @@ from touchsdf_msgs_py.node_main import spin_node
 
 from touchsdf_msgs.msg import ObjectInfo, TactileContact
 from touchsdf_msgs.srv import LoadObject, Touch
-from touchsdf_sim.session import ARM_PRESETS, SimSession
+from touchsdf_sim.objects import with_up_axis
+from touchsdf_sim.session import ARM_PRESETS, SCALE_RANGE_M, SimSession
 
 
 def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
@@ -49,8 +50,14 @@ class SimNode(Node):
         p("object", "mug:1003", _descriptor(
             "object spec: category:instance (mug:1003), pybullet:duck, shapenet:<dir>, mesh path",
             read_only=True))
+        p("up_axis", "", _descriptor(
+            "up axis of mesh files: '' (the source's own: Z for files, REP-103), 'y' or 'z'; "
+            "applies to `object` and to load_object requests", read_only=True))
         p("scale", 0.2, _descriptor("metres per normalised unit (bbox diagonal in m)",
-                                    lo=0.01, hi=2.0, read_only=True))
+                                    lo=SCALE_RANGE_M[0], hi=SCALE_RANGE_M[1], read_only=True))
+        p("native_size", False, _descriptor(
+            "place objects at their own size (the mesh file's units as metres) instead of "
+            "`scale`", read_only=True))
         p("object_x", 0.40, _descriptor("object bbox centre x on the table, m", lo=-2.0, hi=2.0,
                                         read_only=True))
         p("object_y", 0.0, _descriptor("object bbox centre y on the table, m", lo=-2.0, hi=2.0,
@@ -81,9 +88,13 @@ class SimNode(Node):
         g = self.get_parameter
         self.frame_id = g("frame_id").value
         self.health = NodeHealth(self, "touchsdf_sim")
+        if g("up_axis").value not in ("", "y", "z"):
+            raise ValueError(f"parameter up_axis must be '', 'y' or 'z', got "
+                             f"{g('up_axis').value!r}")
         self.session = SimSession(
-            g("object").value, seed=g("seed").value, arm=g("arm").value,
-            accessible_only=g("accessible_only").value, scale=g("scale").value,
+            with_up_axis(g("object").value, g("up_axis").value), seed=g("seed").value,
+            arm=g("arm").value, accessible_only=g("accessible_only").value,
+            scale="native" if g("native_size").value else g("scale").value,
             position_xy_m=(g("object_x").value, g("object_y").value),
             yaw_rad=g("object_yaw").value)
 
@@ -222,8 +233,10 @@ class SimNode(Node):
         changes = {"object_scale": float(g("scale").value),
                    "object_position_m": (float(g("object_x").value), float(g("object_y").value)),
                    "object_yaw_rad": float(g("object_yaw").value)}
-        if not (request.scale <= 0 or 0.01 <= request.scale <= 2.0):  # NaN too; as `scale`
-            return refuse(f"scale {request.scale} is outside 0.01..2.0 m (<= 0 keeps the node's)")
+        low, high = SCALE_RANGE_M
+        if not (request.scale <= 0 or low <= request.scale <= high):  # NaN too; as `scale`
+            return refuse(f"scale {request.scale} is outside {low}..{high} m (<= 0 keeps the "
+                          "node's)")
         if request.scale > 0:
             changes["object_scale"] = float(request.scale)
         if not request.use_default_pose:
@@ -244,8 +257,9 @@ class SimNode(Node):
             changes["object_position_m"] = (float(pose[0, 3]), float(pose[1, 3]))
             changes["object_yaw_rad"] = float(math.atan2(yaw_part[1, 0], yaw_part[0, 0]))
         try:
-            placement = self.session.load(request.object_spec,
-                                          dataclasses.replace(config, **changes))
+            spec = with_up_axis(request.object_spec, g("up_axis").value)
+            placement = self.session.load(spec, dataclasses.replace(config, **changes),
+                                          native_size=False if request.scale > 0 else None)
         except (ValueError, OSError) as err:  # OSError: e.g. a path name too long
             self.get_logger().error(f"load_object failed: {err}")
             return refuse(str(err))
