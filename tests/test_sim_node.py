@@ -63,3 +63,33 @@ def test_sim_node_exits_with_one_line_for_a_bad_object(ros_graph):
     assert proc.popen.wait(60) == 2
     log = proc.log_text()
     assert "sim_node: error:" in log and "Traceback" not in log, log
+
+
+def test_sim_node_up_axis_and_native_size_place_a_mesh_file(ros_graph):
+    """`up_axis` reaches the object spec (and load_object requests); `native_size` places the
+    object at its own size instead of `scale`."""
+    import pybullet_data
+    from touchsdf_msgs_py import topics as t
+    from touchsdf_sim.objects import load_object
+
+    from touchsdf_msgs.msg import ObjectInfo
+    from touchsdf_msgs.srv import LoadObject
+
+    mug_file = f"{pybullet_data.getDataPath()}/objects/mug_col.obj"  # Z up, metres
+    ros_graph.start("touchsdf_sim", "sim_node", namespace="/touchsdf",
+                    params={"object": mug_file, "up_axis": "y", "native_size": True,
+                            "num_touches": 0})
+    objects = ros_graph.collector("/touchsdf/object", ObjectInfo, t.OBJECT_QOS)
+    info = objects.wait_for(1, timeout_s=60)[0]
+    assert info.object_id.endswith("mug_col.obj@up=y"), info.object_id
+    native = load_object(f"{mug_file}@up=y").source_diagonal
+    assert info.scale == pytest.approx(native, rel=1e-6) and 0.1 < info.scale < 0.2, info.scale
+    response = ros_graph.call(LoadObject, "/touchsdf/load_object",
+                              LoadObject.Request(object_spec=f"{mug_file}@up=z",
+                                                 use_default_pose=True))
+    assert not response.success and "conflicts" in response.message, response.message
+    response = ros_graph.call(LoadObject, "/touchsdf/load_object",
+                              LoadObject.Request(object_spec="pybullet:mug", scale=0.3,
+                                                 use_default_pose=True))
+    assert response.success and response.object.scale == pytest.approx(0.3), \
+        "a requested scale must win over native_size"

@@ -165,6 +165,13 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
     truth = load_ground_truth(info.mesh_uri)
     patch_points = [normalised(pointcloud2_to_array(p.points, ("x", "y", "z"))) for p in patches]
     cd = recon.chamfer_distance if math.isfinite(recon.chamfer_distance) else None
+    final_metrics: dict = {}
+    if truth is not None:  # the headline set on the final mesh: CD 2k/10k/30k with floors, F
+        from touchsdf_recon.metrics import mesh_metrics
+
+        final_metrics = {k: _finite(v) for k, v in
+                         mesh_metrics(normalised(vertices), faces, *truth).items()}
+        cd = final_metrics["chamfer_distance"]
     if truth is not None:
         reconstruction_figure(output / "reconstruction.png", truth, patch_points,
                               (normalised(vertices), faces),
@@ -176,9 +183,11 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
                         [c[1] for c in curve], f"{info.object_id} (live meshes, 128^3)")
     metrics = {
         "object": info.object_id, "category": info.category, "touches_used": recon.num_touches,
-        "chamfer_distance": cd, "fscore_1pct": _finite(recon.fscore_1pct),
+        "chamfer_distance": cd, "fscore_1pct": _finite(recon.fscore_1pct), **final_metrics,
         "final_mesh_resolution": recon.mesh_resolution,
-        "frame": "normalised object frame (bbox diagonal 1); CD with 2048 samples",
+        "frame": "normalised object frame (bbox diagonal 1); chamfer_distance: 2048 samples, "
+                 "_10k/_30k: 10000/30000; chamfer_floor*: two samplings of the truth; curve: "
+                 "the live meshes (128^3), 2048 samples",
         "curve": [{"touches": r.num_touches, "chamfer_distance": _finite(r.chamfer_distance),
                    "fscore_1pct": _finite(r.fscore_1pct), "loss": r.loss,
                    "iterations": r.iterations, "fit_time_s": r.optimisation_time,
@@ -278,9 +287,9 @@ def main(argv: list[str] | None = None) -> int:
         if bad:
             print(f"bringup: warning: unclean exits {bad}", file=sys.stderr)
         metrics = write_results(probe, final, output, args, wall)
-        cd = metrics["chamfer_distance"]
+        cd30k, f1 = metrics.get("chamfer_distance_30k"), metrics.get("fscore_1pct")
         print(f"\nbringup: {metrics['object']}, {metrics['touches_used']} touches, "
-              + (f"CD {cd:.5f}, " if cd is not None else "")
+              + (f"CD30k {cd30k:.5f}, F@1% {f1:.3f}, " if cd30k is not None else "")
               + f"{wall:.1f} s\n  mesh      {output / 'mesh.obj'} (+ mesh.ply)\n"
               f"  picture   {output / 'reconstruction.png'}\n"
               f"  curve     {output / 'cd_vs_touches.png'}\n"

@@ -242,6 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resolution", type=int, default=None, help="final mesh grid (256)")
     parser.add_argument("--recon-config", default=None, help="recon YAML (default: shipped)")
     parser.add_argument("--model-dir", default=None, help="CNN folder (default: shipped)")
+    parser.add_argument("--deepsdf-dir", default=None,
+                        help="DeepSDF model folder, e.g. a train_deepsdf experiment (default: the "
+                        "recon config's, the shipped model)")
     parser.add_argument("--rotation", default="none",
                         help="AXIS:DEG: turn the object about its normalised x, y or z axis "
                         "(the reconstruction still assumes the canonical pose)")
@@ -260,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         from touchsdf_recon.reconstructor import ReconConfig
 
         config = ReconConfig.from_yaml(args.recon_config)
+        if args.deepsdf_dir:
+            config = dataclasses.replace(config, model_dir=args.deepsdf_dir)
         result = run(spec, args.touches, args.seed, mode=args.mode,
                      accessible_only=not args.whole_surface,
                      arm="none" if args.whole_surface else args.arm, recon_config=config,

@@ -43,6 +43,15 @@ def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
     return d
 
 
+def _up_axis(value) -> str:
+    """The `up_axis` parameter: '', 'y' or 'z' (YAML 1.1 reads a bare y as true)."""
+    if value is True:
+        return "y"
+    if value not in ("", "y", "z"):
+        raise ValueError(f"parameter up_axis must be '', 'y' or 'z', got {value!r}")
+    return value
+
+
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_node")
@@ -50,9 +59,12 @@ class SimNode(Node):
         p("object", "mug:1003", _descriptor(
             "object spec: category:instance (mug:1003), pybullet:duck, shapenet:<dir>, mesh path",
             read_only=True))
-        p("up_axis", "", _descriptor(
+        up_axis = _descriptor(
             "up axis of mesh files: '' (the source's own: Z for files, REP-103), 'y' or 'z'; "
-            "applies to `object` and to load_object requests", read_only=True))
+            "applies to `object` and to load_object requests (a bare `-p up_axis:=y` arrives "
+            "as the YAML boolean true and is taken as 'y')", read_only=True)
+        up_axis.dynamic_typing = True
+        p("up_axis", "", up_axis)
         p("scale", 0.2, _descriptor("metres per normalised unit (bbox diagonal in m)",
                                     lo=SCALE_RANGE_M[0], hi=SCALE_RANGE_M[1], read_only=True))
         p("native_size", False, _descriptor(
@@ -88,11 +100,9 @@ class SimNode(Node):
         g = self.get_parameter
         self.frame_id = g("frame_id").value
         self.health = NodeHealth(self, "touchsdf_sim")
-        if g("up_axis").value not in ("", "y", "z"):
-            raise ValueError(f"parameter up_axis must be '', 'y' or 'z', got "
-                             f"{g('up_axis').value!r}")
+        self.up_axis = _up_axis(g("up_axis").value)
         self.session = SimSession(
-            with_up_axis(g("object").value, g("up_axis").value), seed=g("seed").value,
+            with_up_axis(g("object").value, self.up_axis), seed=g("seed").value,
             arm=g("arm").value, accessible_only=g("accessible_only").value,
             scale="native" if g("native_size").value else g("scale").value,
             position_xy_m=(g("object_x").value, g("object_y").value),
@@ -257,7 +267,7 @@ class SimNode(Node):
             changes["object_position_m"] = (float(pose[0, 3]), float(pose[1, 3]))
             changes["object_yaw_rad"] = float(math.atan2(yaw_part[1, 0], yaw_part[0, 0]))
         try:
-            spec = with_up_axis(request.object_spec, g("up_axis").value)
+            spec = with_up_axis(request.object_spec, self.up_axis)
             placement = self.session.load(spec, dataclasses.replace(config, **changes),
                                           native_size=False if request.scale > 0 else None)
         except (ValueError, OSError) as err:  # OSError: e.g. a path name too long
