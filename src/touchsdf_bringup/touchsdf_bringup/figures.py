@@ -130,7 +130,7 @@ def cd_curve_figure(path: Path, touches: list[int], cds: list[float], title: str
 
 
 def aligned_set_figure(path: Path, objects: list[tuple[str, np.ndarray, np.ndarray]],
-                       title: str, columns: int = 5, max_faces: int = 2500, dpi: int = 80
+                       title: str, columns: int = 5, max_faces: int = 1500, dpi: int = 60
                        ) -> Path:
     """Each object in its canonical frame: a 3-D view above a top view (x right, z down the
     page, as seen from +Y) with the +X and +Z axes drawn, so a handle off +X or a lens off +Z
@@ -144,7 +144,8 @@ def aligned_set_figure(path: Path, objects: list[tuple[str, np.ndarray, np.ndarr
         ax = fig.add_subplot(2 * rows, columns, 2 * r * columns + c + 1, projection="3d")
         _mesh_axes(ax, vertices, faces, "#9a9a9a", name, max_faces)
         ax = fig.add_subplot(2 * rows, columns, (2 * r + 1) * columns + c + 1)
-        order = np.argsort(vertices[:, 1])  # draw low points first, the rim on top
+        step = max(1, len(vertices) // 2500)
+        order = np.argsort(vertices[::step, 1]) * step  # low points first, the rim on top
         ax.scatter(vertices[order, 0], vertices[order, 2], c=vertices[order, 1], s=0.3,
                    cmap="viridis")
         ax.annotate("", xy=(0.45, 0.0), xytext=(0.0, 0.0),

@@ -39,16 +39,32 @@ def main(argv: list[str] | None = None) -> int:
         print(f"latent_projection: error: {err}", file=sys.stderr)
         return 2
     xy, ratio = project(latents.numpy().astype(np.float64))
-    categories = [i.split(":")[0] for i in ids]
+    from touchsdf_sim.objects import spec_category
+
+    categories = [spec_category(i) for i in ids]
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from touchsdf_sim.objects import CATEGORIES
 
+    # procedural objects as dots, real meshes as triangles, their augmentations as crosses
+    kind = ["augmented" if "@aug=" in i else "procedural" if i.split(":")[0] in CATEGORIES
+            else "real" for i in ids]
+    markers = {"procedural": "o", "real": "^", "augmented": "x"}
     fig, ax = plt.subplots(figsize=(6.5, 5))
-    for cat in sorted(set(categories)):
-        mask = np.array([c == cat for c in categories])
-        ax.scatter(xy[mask, 0], xy[mask, 1], s=18, label=f"{cat} ({mask.sum()})")
+    for k, cat in enumerate(sorted(set(categories))):
+        colour = plt.cm.tab10(k % 10)
+        for name, marker in markers.items():
+            mask = np.array([c == cat and m == name for c, m in zip(categories, kind,
+                                                                    strict=True)])
+            if mask.any():
+                label = f"{cat} ({sum(c == cat for c in categories)})" if name == "procedural" \
+                    else None
+                ax.scatter(xy[mask, 0], xy[mask, 1], s=18 if name == "procedural" else 30,
+                           marker=marker, color=colour, label=label)
+    ax.scatter([], [], marker="^", color="grey", label="real mesh")
+    ax.scatter([], [], marker="x", color="grey", label="real, augmented")
     ax.set_xlabel(f"PC 1 ({ratio[0]:.0%} of variance)")
     ax.set_ylabel(f"PC 2 ({ratio[1]:.0%} of variance)")
     ax.set_title(f"training latent codes ({len(ids)} objects, {latents.shape[1]}-D), PCA")

@@ -120,7 +120,8 @@ __all__ = [
     "CATEGORIES", "PYBULLET_MESHES", "SHAPENET_SYNSETS", "ObjectMesh", "SpecOptions",
     "count_components", "decimate_watertight", "is_watertight", "join_spec", "list_shapenet",
     "load_object", "mesh_file_object", "normalise", "procedural_object", "rotate_object",
-    "rotation_matrix", "save_obj", "split_spec", "with_up_axis", "y_up_to_z_up",
+    "rotation_matrix", "save_obj", "spec_category", "split_spec", "with_up_axis",
+    "y_up_to_z_up",
 ]
 
 logger = logging.getLogger(__name__)
@@ -636,6 +637,26 @@ def load_object(spec: str, max_faces: int = 10000, config: ProceduralConfig | No
     _refuse_options(spec, options, allowed=("aug",))
     obj = procedural_object(category, int(instance), max_faces, config)
     return _augmented(obj, options, spec, max_faces)
+
+
+def spec_category(spec: str) -> str:
+    """The category a spec names, without loading the mesh ("unknown" when it names none)."""
+    base, options = split_spec(spec.strip())
+    if options.category:
+        return options.category
+    prefix, _, name = base.partition(":")
+    if prefix.lower() in CATEGORIES:
+        return prefix.lower()
+    if prefix == "pybullet" and name in PYBULLET_MESHES:
+        return PYBULLET_MESHES[name][2]
+    if prefix == "shapenet":
+        return {v: k for k, v in SHAPENET_SYNSETS.items()}.get(Path(name).parent.name, "unknown")
+    if prefix in _registry_sources():
+        from .mesh_sources import load_catalogue
+
+        entry = load_catalogue()[1].get(base)
+        return entry.category if entry else "unknown"
+    return "unknown"
 
 
 def _registry_sources() -> tuple[str, ...]:
