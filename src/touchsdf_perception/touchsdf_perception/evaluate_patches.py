@@ -38,6 +38,8 @@ def evaluate_patch_accuracy(
     The GT patch is used as stored (``gt_points`` caps it by a seeded subsample); predictions
     should be denser than the GT so that the CD measures shape, not the sampling pattern.
     """
+    from touchsdf_sim.objects import spec_category  # the dataset tool's own package
+
     n = len(dataset) if max_touches is None else min(len(dataset), max_touches)
     rng = np.random.default_rng(seed)
     per_mode: dict[str, dict[str, list]] = {m: {"cd": [], "nn": [], "cat": []}
@@ -64,7 +66,7 @@ def evaluate_patch_accuracy(
                 cd, nn = chamfer_distance(pts, gt)
                 per_mode[mode]["cd"].append(cd)
                 per_mode[mode]["nn"].append(nn)
-                per_mode[mode]["cat"].append(str(it.get("object_id", "")).split(":")[0])
+                per_mode[mode]["cat"].append(spec_category(str(it.get("object_id", ""))))
     out: dict[str, Any] = {"touches": n, "skipped": skipped, "modes": {}}
     for mode, vals in per_mode.items():
         cd, nn = np.array(vals["cd"]), np.array(vals["nn"])
