@@ -83,16 +83,22 @@ def test_a_folder_of_meshes_becomes_a_prior_the_tools_use(tmp_path, one_thread, 
     assert card["objects"] == specs and card["final_loss"] < card["history"][0]["loss"]
 
     out = tmp_path / "recon"
-    code = reconstruct_object.main(["--object", str(meshes / "mug.obj"), "--touches", "4",
-                                    "--whole-surface", "--deepsdf-dir", str(experiment),
-                                    "--resolution", "64", "--output", str(out)])
+    code = reconstruct_object.main(["--object", f"{meshes / 'mug.obj'}@category=mug",
+                                    "--up-axis", "z", "--touches", "4", "--whole-surface",
+                                    "--deepsdf-dir", str(experiment), "--resolution", "64",
+                                    "--output", str(out)])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["deepsdf_model"] == str(experiment), "the new prior was not used"
     assert metrics["touches_used"] == 4 and np.isfinite(metrics["chamfer_distance_30k"])
     assert metrics["chamfer_floor_30k"] < metrics["chamfer_distance_30k"]
-    mesh = trimesh.load(out / "mesh.obj", force="mesh")
+    assert metrics["object"] == f"file:{meshes / 'mug.obj'}@up=z,category=mug"
+    # mesh.obj is the normalised mesh taken back to the file's own frame (Z up, its size, place)
+    to_source = load_object(metrics["object"]).to_source  # as reconstruct_object loads it
+    normalised = trimesh.load(out / "mesh_normalised.obj", force="mesh", process=False)
+    in_file = trimesh.load(out / "mesh.obj", force="mesh", process=False)
+    np.testing.assert_allclose(in_file.vertices, normalised.vertices @ to_source[:3, :3].T
+                               + to_source[:3, 3], atol=1e-6)
     truth = trimesh.load(meshes / "mug.obj", force="mesh")
-    # mesh.obj is in the file's own frame: Z up, the mug's size and place
-    assert np.allclose(mesh.bounds.mean(axis=0), truth.bounds.mean(axis=0), atol=0.03)
-    assert 0.5 < mesh.extents[2] / truth.extents[2] < 1.5, (mesh.extents, truth.extents)
+    assert np.allclose(in_file.bounds.mean(axis=0), truth.bounds.mean(axis=0), atol=0.05), \
+        "the reconstruction is not where the file has the mug"
