@@ -6,7 +6,8 @@ Touches the object with the simulated arm (SimSession), turns each contact into 
 (PatchPredictor, as perception_node), fits and meshes (Reconstructor, as recon_node), and writes
 DIR/metrics.json and DIR/mesh.obj (in the input mesh's own frame: a mesh file of any size or
 placement is normalised for the model and the result mapped back), plus mesh_normalised.obj.
-Metrics are in the normalised object frame (DESIGN.md): CD with 2048 and 30000 samples, F-scores.
+Metrics are in the normalised object frame (DESIGN.md): CD with 2048, 10000 and 30000 samples, each
+beside its floor (two samplings of the true surface), and F-scores at 1 % and 2 % (30000 samples).
 ``--rotation AXIS:DEG`` turns the object about its normalised frame while the reconstruction still
 assumes the canonical pose (the paper's pose sensitivity, appendix Table 3).
 """
@@ -275,10 +276,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)
         return 1
     m = result.metrics
-    cd = m.get("chamfer_distance")
-    print(f"{m['object']}: {m['touches_used']} touches, CD {cd:.5f} (2048), "
-          f"{m['chamfer_distance_30k']:.5f} (30k), F@1% {m['fscore_1pct']:.3f}, "
-          f"{m['time_s']:.1f} s -> {args.output}/metrics.json")
+    print(f"{m['object']}: {m['touches_used']} touches, CD30k {m['chamfer_distance_30k']:.5f} "
+          f"(floor {m['chamfer_floor_30k']:.5f}), F@1% {m['fscore_1pct']:.3f}, CD 2048 "
+          f"{m['chamfer_distance']:.5f} (floor {m['chamfer_floor']:.5f}), {m['time_s']:.1f} s "
+          f"-> {args.output}/metrics.json")
     return 0
 
 
