@@ -1,6 +1,5 @@
 # DeepSDF experiment spec: the `cpu` configuration. Trains in under 60 minutes on 2 shared CPU
-# cores on 214 objects (data/sdf, see sdf_data.yaml): 6 categories x 25 procedural training
-# objects, the 16 real train-split meshes and 3 augmented copies of each real mesh.
+# cores on 6 categories x 25 procedural training objects (data/sdf, see sdf_data.yaml).
 # Train:  train_deepsdf --experiment runs/deepsdf_cpu --spec src/touchsdf_recon/config/deepsdf_cpu.yaml
 # Units: the normalised object frame (bounding box centred, diagonal 1, SDF domain [-1, 1]^3).
 # Differences from deepsdf_paper.yaml, and why:
@@ -10,10 +9,9 @@
 #    latent size stay as in Table 2 (the skip layer's predecessor is 256 - 188 = 68 wide).
 #  * bf16 autocast (AMX on this CPU): ~2.5x faster training steps; the loss, the positional
 #    encoding and the optimiser state stay float32.
-#  * 5120 samples per object per epoch (of 35000) and batches of 8192 points: the same 150
-#    epochs at ~1/7 of the paper's point count, fitting the time budget with 214 objects
-#    (~19 s per epoch with 1 thread while other jobs share the cores; the procedural-only model
-#    before it used 6144 samples x 150 objects).
+#  * 6144 samples per object per epoch (of 35000) and batches of 8192 points: the same 150
+#    epochs at ~1/6 of the paper's point count, fitting the time budget (~20 s per epoch with 1
+#    thread while other jobs share the cores).
 #  * network lr 5e-4 instead of 1e-5: DeepSDF's own value. With ~17k optimiser steps (vs the
 #    paper's GPU schedule over all points) 1e-5 would move each weight by at most ~0.17 in
 #    total, far too little to learn 150 shapes; 5e-4 trains without the clamp dying
@@ -38,7 +36,7 @@ decoder:
 training:
   epochs: 150
   batch_points: 8192       # points per optimiser step
-  samples_per_shape: 5120  # drawn per object per epoch, half inside / half outside
+  samples_per_shape: 6144  # drawn per object per epoch, half inside / half outside
   balance_signs: true
   lr_network: 5.0e-4       # Adam, decoder (see header)
   lr_latent: 1.0e-3        # Adam, latent codes (as the paper)

@@ -11,6 +11,16 @@ patches:
   box_half_extent: 1.0
   seed: 0
 
+support:                   # free space the placement implies (lower-bound samples of the fit);
+                           # off: it did not help the shipped prior on real meshes (results.md)
+  table: false             # nothing of the object lies below the table plane world z = table_z_m
+  table_z_m: 0.0           # the table top in the world frame (m); the simulator's is 0
+  mirrored_top: false      # nor above that plane mirrored through the known bbox centre
+                           # (true only for a known placement: ObjectInfo's pose = bbox centre)
+  samples: 2000            # lower-bound samples in all
+  band: 0.2                # slab thickness beyond each plane (normalised units; clamp 0.1)
+  seed: 0
+
 latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",
                            # from config/deepsdf_cpu.yaml), e.g. {max_iterations: 1000, lr: 5.0e-4}
                            # for the paper's fixed recipe

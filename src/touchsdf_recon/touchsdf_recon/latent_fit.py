@@ -114,6 +114,15 @@ def _check_inputs(points: np.ndarray | torch.Tensor, sdf: np.ndarray | torch.Ten
     return p.contiguous(), s.contiguous()
 
 
+def _fit_loss(pred: torch.Tensor, target: torch.Tensor, bound: torch.Tensor | None,
+              delta: float) -> torch.Tensor:
+    """Clamped L1; where ``bound`` is set the target is a lower bound (one-sided hinge)."""
+    if bound is None:
+        return clamped_l1(pred, target, delta)
+    r = pred.float().clamp(-delta, delta) - target.float().clamp(-delta, delta)
+    return torch.where(bound, torch.relu(-r), r.abs()).mean()
+
+
 def fit_latent(
     decoder: torch.nn.Module,
     points: np.ndarray | torch.Tensor,
@@ -121,15 +130,27 @@ def fit_latent(
     config: FitConfig | None = None,
     mean_latent: torch.Tensor | None = None,
     init_latent: torch.Tensor | None = None,
+    lower_bound: np.ndarray | torch.Tensor | None = None,
 ) -> FitResult:
     """Optimise a latent code so that decoder(points, z) ~ sdf; decoder weights stay frozen.
 
     ``init_latent`` warm-starts (with ``lr_warm`` and ``max_iterations_warm``); otherwise the
-    start is chosen by ``config.init``. Respects ``torch.get_num_threads()``.
+    start is chosen by ``config.init``. ``lower_bound`` (N,) bool marks samples whose target is
+    only a lower bound of the SDF (free space known to reach at least that far, e.g. below the
+    table): they cost nothing while the prediction is at or above it. Respects
+    ``torch.get_num_threads()``.
     """
     config = config or FitConfig()
     t0 = time.perf_counter()
     p_all, s_all = _check_inputs(points, sdf)
+    b_all = None
+    if lower_bound is not None:
+        b_all = torch.as_tensor(np.asarray(lower_bound, dtype=bool))
+        if b_all.shape != (len(p_all),):
+            raise ValueError(f"lower_bound must have shape ({len(p_all)},), got "
+                             f"{tuple(b_all.shape)}")
+        if not bool(b_all.any()):
+            b_all = None
     latent_size = decoder.config.latent_size
     if init_latent is not None:
         z0 = init_latent.detach().float().reshape(-1).clone()
@@ -167,11 +188,13 @@ def fit_latent(
                 idx = (torch.randperm(n, generator=gen)[:k] if n <= config.full_pass_points
                        else torch.randint(0, n, (k,), generator=gen))
                 p, s = p_all[idx], s_all[idx]
+                b = None if b_all is None else b_all[idx]
             else:
-                p, s = p_all, s_all
+                p, s, b = p_all, s_all, b_all
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
                 pred = decoder(p, latent)
-            loss = clamped_l1(pred, s, config.clamp) + latent_regulariser(latent, config.reg_weight)
+            loss = (_fit_loss(pred, s, b, config.clamp)
+                    + latent_regulariser(latent, config.reg_weight))
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -188,10 +211,11 @@ def fit_latent(
         if n > config.full_pass_points:
             keep = torch.randint(0, n, (config.full_pass_points,), generator=gen)
             p_all, s_all = p_all[keep], s_all[keep]
+            b_all = None if b_all is None else b_all[keep]
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
             pred = torch.cat([decoder(c, latent) for c in p_all.split(16384)])
             reg = latent_regulariser(latent, config.reg_weight)
-            final = float(clamped_l1(pred, s_all, config.clamp) + reg)
+            final = float(_fit_loss(pred, s_all, b_all, config.clamp) + reg)
     finally:
         for p, flag in zip(decoder.parameters(), grad_flags, strict=True):
             p.requires_grad_(flag)

@@ -45,6 +45,31 @@ class PatchSampling:
 
 
 @dataclass(frozen=True)
+class SupportPrior:
+    """Free space that the placement implies, as lower-bound samples of the fit (world metres
+    for the table, normalised units for the rest).
+
+    An object stands on the table, so nothing of it lies below the table plane; and with a known
+    placement the normalised frame is its bounding box centred, so nothing lies above the mirror
+    of the table plane through the box centre either. Touches from above never reach an object's
+    bottom, and without these samples a fit is free to extend a squat scan below the table.
+    Off by default: measured on the real test split with the shipped prior it does not help
+    (mean F@1% at 20 touches 0.58 without, 0.55 with; bowls gain, mugs lose: docs/results.md).
+    """
+
+    table: bool = False  # free space below the table plane world z = table_z_m
+    table_z_m: float = 0.0
+    mirrored_top: bool = False  # free space above the table plane mirrored through the box centre
+    samples: int = 2000  # lower-bound samples in all (split over the slabs used)
+    band: float = 0.2  # slab thickness beyond each plane (normalised units; the clamp is 0.1)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.samples < 0 or not self.band > 0:
+            raise ValueError("support samples must be >= 0 and band > 0")
+
+
+@dataclass(frozen=True)
 class ReconConfig:
     """Everything the reconstruction core needs besides the model (config/recon.yaml)."""
 
@@ -53,6 +78,7 @@ class ReconConfig:
     # with these keys overriding it (config/recon.yaml `latent_fit:`; usually empty).
     fit_overrides: dict = field(default_factory=dict)
     patches: PatchSampling = field(default_factory=PatchSampling)
+    support: SupportPrior = field(default_factory=SupportPrior)
     live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
     num_threads: int = 2
@@ -66,6 +92,7 @@ class ReconConfig:
         dataclass_from_dict(FitConfig, overrides, f"{where}:latent_fit")  # unknown keys -> error
         sections = {
             "patches": (PatchSampling, data.pop("patches", {})),
+            "support": (SupportPrior, data.pop("support", {})),
             "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
             "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
         }
@@ -176,6 +203,31 @@ class Reconstructor:
             raise ValueError(f"touch {patch.touch_id} is already in the session")
         self.patches[patch.touch_id] = patch
 
+    def support_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower-bound samples of SupportPrior: (points (K, 3), lower bounds (K,)), normalised."""
+        cfg = self.config.support
+        planes = []
+        up = self.pose[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # world +z in the normalised frame
+        level = (cfg.table_z_m - self.pose[2, 3]) / self.scale  # the table: up . p = level
+        if cfg.table:
+            planes.append((-up, -level))  # below the table: (-up) . p > -level
+        if cfg.mirrored_top:
+            planes.append((up, -level))  # above the mirrored plane: up . p > -level
+        if not planes or cfg.samples == 0:
+            return np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
+        rng = np.random.default_rng(cfg.seed)
+        points, bounds = [], []
+        for normal, offset in planes:  # points p with normal . p = offset + d, d in (0, band]
+            k = cfg.samples // len(planes)
+            p = rng.uniform(-1.0, 1.0, size=(k, 3))
+            d = rng.uniform(0.0, cfg.band, size=k)
+            p += (offset + d - p @ normal)[:, None] * normal
+            inside = np.abs(p).max(axis=1) <= self.config.patches.box_half_extent
+            points.append(p[inside])
+            bounds.append(d[inside])
+        return (np.concatenate(points).astype(np.float32),
+                np.concatenate(bounds).astype(np.float32))
+
     def fit_samples(self) -> tuple[np.ndarray, np.ndarray]:
         """All stored points plus the configured along-normal offsets, with target SDFs."""
         pts = np.concatenate([p.points for p in self.patches.values()])
@@ -196,9 +248,12 @@ class Reconstructor:
         if not self.patches:
             raise ValueError("no touches to fit")
         points, sdf = self.fit_samples()
+        free_p, free_d = self.support_samples()
+        bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
+        points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
         init = self.latent if (warm_start and self.latent is not None) else None
         result = fit_latent(self.decoder, points, sdf, self.fit_config,
-                            mean_latent=self.mean_latent, init_latent=init)
+                            mean_latent=self.mean_latent, init_latent=init, lower_bound=bound)
         self.latent = result.latent
         self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
         return self.last_fit
