@@ -1,0 +1,128 @@
+#!/usr/bin/env python3
+"""Markdown tables of docs/results.md's real-object section, from the CSVs in docs/results/.
+
+    python tools/real_object_tables.py            # prints the tables (paste into results.md)
+
+Reads real_test_cnn_accessible.csv (the shipped prior) and real_test_<model>.csv /
+unseen_<model>.csv for each experiment prior that tools/regenerate_results.sh evaluated.
+Means over objects; "±" is the population std (numpy's default).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results"
+PRIORS = {  # CSV stem -> label
+    "real_test_cnn_accessible": "shipped (procedural only)",
+    "real_test_deepsdf_cpu_real": "procedural + real train",
+    "real_test_deepsdf_cpu_real_aug": "procedural + real train + augmentation",
+}
+UNSEEN = {
+    "unseen_cnn_accessible": "shipped (procedural only)",
+    "unseen_deepsdf_cpu_real": "procedural + real train",
+    "unseen_deepsdf_cpu_real_aug": "procedural + real train + augmentation",
+}
+
+
+def rows(stem: str) -> list[dict]:
+    path = RESULTS / f"{stem}.csv"
+    if not path.is_file():
+        return []
+    with open(path, newline="") as fh:
+        out = []
+        for r in csv.DictReader(fh):
+            for k, v in r.items():
+                try:
+                    r[k] = float(v)
+                except (TypeError, ValueError):
+                    pass
+            out.append(r)
+        return out
+
+
+def mean(values: list[float]) -> float:
+    v = [x for x in values if isinstance(x, float) and math.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def by_touches(data: list[dict], metric: str, digits: int) -> list[str]:
+    touches = sorted({int(r["touches"]) for r in data})
+    cats = sorted({r["category"] for r in data})
+    lines = ["| category | " + " | ".join(f"{t}" for t in touches) + " |",
+             "|---|" + "---|" * len(touches)]
+    for cat in [*cats, "mean"]:
+        cells = []
+        for t in touches:
+            v = [r[metric] for r in data if int(r["touches"]) == t
+                 and (cat == "mean" or r["category"] == cat)]
+            cells.append(f"{mean(v):.{digits}f}")
+        name = "**mean**" if cat == "mean" else cat
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> int:
+    shipped = rows("real_test_cnn_accessible")
+    if not shipped:
+        print(f"no {RESULTS}/real_test_cnn_accessible.csv: run tools/regenerate_results.sh",
+              file=sys.stderr)
+        return 1
+    out = ["Mean F@1% (30000 samples) and CD30k at 20 touches, real test split:", "",
+           "| prior | F@1% 10 | F@1% 20 | F@1% 40 | CD30k 20 | CD30k floor |", "|---|---|---|---|---|---|"]
+    for stem, label in PRIORS.items():
+        data = rows(stem)
+        if not data:
+            continue
+        f = {t: mean([r["fscore_1pct"] for r in data if int(r["touches"]) == t])
+             for t in (10, 20, 40)}
+        cd = mean([r["chamfer_distance_30k"] for r in data if int(r["touches"]) == 20])
+        floor = mean([r["chamfer_floor_30k"] for r in data if int(r["touches"]) == 20])
+        out.append(f"| {label} | {f[10]:.3f} | {f[20]:.3f} | {f[40]:.3f} | {cd:.5f} | "
+                   f"{floor:.5f} |")
+    out += ["", "Unseen procedural objects (30), 20 touches:", "",
+            "| prior | F@1% | CD30k |", "|---|---|---|"]
+    for stem, label in UNSEEN.items():
+        data = [r for r in rows(stem) if int(r["touches"]) == 20]
+        if data:
+            out.append(f"| {label} | {mean([r['fscore_1pct'] for r in data]):.3f} | "
+                       f"{mean([r['chamfer_distance_30k'] for r in data]):.5f} |")
+    for stem, label in PRIORS.items():
+        data = rows(stem)
+        if not data:
+            continue
+        out += ["", f"{label}: F@1% by category and touches:", "",
+                *by_touches(data, "fscore_1pct", 3), "",
+                f"{label}: CD30k by category and touches:", "",
+                *by_touches(data, "chamfer_distance_30k", 5)]
+    out += ["", "Shipped prior, 20 touches, CD at each sample count beside its floor:", "",
+            "| category | CD 2048 | floor 2048 | CD 10k | floor 10k | CD 30k | floor 30k | F@1% |",
+            "|---|---|---|---|---|---|---|---|"]
+    at20 = [r for r in shipped if int(r["touches"]) == 20]
+    groups: dict = defaultdict(list)
+    for r in at20:
+        groups[r["category"]].append(r)
+    groups["**mean**"] = at20
+    for cat, group in groups.items():
+        cells = [mean([r[k] for r in group]) for k in (
+            "chamfer_distance", "chamfer_floor", "chamfer_distance_10k", "chamfer_floor_10k",
+            "chamfer_distance_30k", "chamfer_floor_30k")]
+        out.append(f"| {cat} | " + " | ".join(f"{c:.5f}" for c in cells)
+                   + f" | {mean([r['fscore_1pct'] for r in group]):.3f} |")
+    out += ["", "Per object, shipped prior, 20 touches:", "",
+            "| object | category | CD30k | F@1% |", "|---|---|---|---|"]
+    for r in sorted(at20, key=lambda r: (r["category"], r["object"])):
+        out.append(f"| {r['object']} | {r['category']} | {r['chamfer_distance_30k']:.5f} | "
+                   f"{r['fscore_1pct']:.3f} |")
+    print("\n".join(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
