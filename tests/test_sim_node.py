@@ -40,7 +40,10 @@ def test_sim_node_publishes_consistent_contacts_and_serves(ros_graph):
     # A touch on request at a given point: straight down onto the top of the object's bbox
     # centre may miss (open bottle neck); ask for a random one and one with a bad normal.
     response = ros_graph.call(Touch, "/touchsdf/touch", Touch.Request(random=True))
-    assert response.success or response.message, "a skipped touch must say why"
+    if response.success:  # a touch: the contact it published comes back, next in the count
+        assert response.contact.touch_id == 4 and response.contact.in_contact, response.contact
+    else:
+        assert response.message.strip(), "a skipped touch must say why"
     bad = Touch.Request(random=False)
     bad.target_normal.x = float("nan")
     response = ros_graph.call(Touch, "/touchsdf/touch", bad)

@@ -25,6 +25,7 @@ Project split convention (configured elsewhere, repeated here for readers): proc
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import re
 from dataclasses import dataclass
@@ -33,6 +34,41 @@ from pathlib import Path
 import numpy as np
 
 from .procedural import CATEGORIES, ProceduralConfig, procedural_mesh
+
+__all__ = [
+    "CATEGORIES", "PYBULLET_MESHES", "SHAPENET_SYNSETS", "ObjectMesh", "SpecOptions",
+    "count_components", "decimate_watertight", "is_watertight", "join_spec", "list_shapenet",
+    "load_object", "mesh_file_object", "normalise", "procedural_object", "rotate_object",
+    "rotation_matrix", "save_obj", "spec_category", "split_spec", "with_up_axis",
+    "y_up_to_z_up",
+]
+
+logger = logging.getLogger(__name__)
+
+# The paper's six categories in ShapeNetCore v2 (synset ids are the directory names).
+SHAPENET_SYNSETS: dict[str, str] = {
+    "bowl": "02880940", "bottle": "02876657", "camera": "02942699",
+    "jar": "03593526", "guitar": "03467517", "mug": "03797390",
+}
+
+# Clean meshes in pybullet_data: name -> (path inside pybullet_data, the file's up axis, category).
+# Left out: duck_vhacd/lego_vhacd (convex decompositions), objects/mug.obj (open visual mesh;
+# mug_col.obj is its closed collision twin), random_urdfs (blocks).
+PYBULLET_MESHES: dict[str, tuple[str, str, str]] = {
+    "duck": ("duck.obj", "y", "unknown"),
+    "bunny": ("bunny.obj", "y", "unknown"),
+    "mug": ("objects/mug_col.obj", "z", "mug"),
+    "torus": ("torus/torus_textured.obj", "y", "unknown"),
+    "teddy": ("teddy2_VHACD_CHs.obj", "y", "unknown"),  # 15 overlapping hulls: gets repaired
+    "sphere": ("sphere_smooth.obj", "y", "unknown"),
+    "soccerball": ("soccerball.obj", "y", "unknown"),
+}
+
+_PROCEDURAL_SPEC = re.compile(r"^([A-Za-z_]+):(\S+)$")
+_MANIFOLD_SEED = 0  # fixed seed: repairs are deterministic
+# A mesh whose largest connected piece holds at least this share of the area is that piece plus
+# debris (scans); below it, the pieces together are the object (convex decompositions).
+LARGEST_COMPONENT_SHARE = 0.9
 
 SPEC_OPTION_KEYS = ("up", "category", "align", "aug")
 _OPTION = r"(?:up|category|align|aug)=[A-Za-z0-9_.-]+"
@@ -93,8 +129,6 @@ def with_up_axis(spec: str, up_axis: str | None) -> str:
     """
     if not up_axis:
         return spec
-    import dataclasses
-
     if up_axis not in ("y", "z"):
         raise ValueError(f"up axis must be 'y' or 'z', got {up_axis!r}")
     base, options = split_spec(spec)
@@ -115,41 +149,6 @@ def join_spec(base: str, options: SpecOptions) -> str:
     if options.aug:
         parts.append(f"aug={options.aug}")
     return f"{base}@{','.join(parts)}" if parts else base
-
-__all__ = [
-    "CATEGORIES", "PYBULLET_MESHES", "SHAPENET_SYNSETS", "ObjectMesh", "SpecOptions",
-    "count_components", "decimate_watertight", "is_watertight", "join_spec", "list_shapenet",
-    "load_object", "mesh_file_object", "normalise", "procedural_object", "rotate_object",
-    "rotation_matrix", "save_obj", "spec_category", "split_spec", "with_up_axis",
-    "y_up_to_z_up",
-]
-
-logger = logging.getLogger(__name__)
-
-# The paper's six categories in ShapeNetCore v2 (synset ids are the directory names).
-SHAPENET_SYNSETS: dict[str, str] = {
-    "bowl": "02880940", "bottle": "02876657", "camera": "02942699",
-    "jar": "03593526", "guitar": "03467517", "mug": "03797390",
-}
-
-# Clean meshes in pybullet_data: name -> (path inside pybullet_data, the file's up axis, category).
-# Left out: duck_vhacd/lego_vhacd (convex decompositions), objects/mug.obj (open visual mesh;
-# mug_col.obj is its closed collision twin), random_urdfs (blocks).
-PYBULLET_MESHES: dict[str, tuple[str, str, str]] = {
-    "duck": ("duck.obj", "y", "unknown"),
-    "bunny": ("bunny.obj", "y", "unknown"),
-    "mug": ("objects/mug_col.obj", "z", "mug"),
-    "torus": ("torus/torus_textured.obj", "y", "unknown"),
-    "teddy": ("teddy2_VHACD_CHs.obj", "y", "unknown"),  # 15 overlapping hulls: gets repaired
-    "sphere": ("sphere_smooth.obj", "y", "unknown"),
-    "soccerball": ("soccerball.obj", "y", "unknown"),
-}
-
-_PROCEDURAL_SPEC = re.compile(r"^([A-Za-z_]+):(\S+)$")
-_MANIFOLD_SEED = 0  # fixed seed: repairs are deterministic
-# A mesh whose largest connected piece holds at least this share of the area is that piece plus
-# debris (scans); below it, the pieces together are the object (convex decompositions).
-LARGEST_COMPONENT_SHARE = 0.9
 
 
 @dataclass(frozen=True, eq=False, repr=False)
