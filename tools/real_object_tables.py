@@ -74,7 +74,8 @@ def main() -> int:
         print(f"no {RESULTS}/real_test_cnn_accessible.csv: run tools/regenerate_results.sh",
               file=sys.stderr)
         return 1
-    out = ["Mean F@1% (30000 samples) and CD30k at 20 touches, real test split:", "",
+    out = ["Mean F@1% (30000 samples) at 10, 20 and 40 touches and CD30k at 20 touches, real "
+           "test split:", "",
            "| prior | F@1% 10 | F@1% 20 | F@1% 40 | CD30k 20 | CD30k floor |", "|---|---|---|---|---|---|"]
     for stem, label in PRIORS.items():
         data = rows(stem)
