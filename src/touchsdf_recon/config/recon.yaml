@@ -21,6 +21,9 @@ support:                   # free space the placement implies (lower-bound sampl
   band: 0.2                # slab thickness beyond each plane (normalised units; clamp 0.1)
   seed: 0
 
+training_code_starts: 0    # extra fits per update, each started from one of the training codes
+                           # that best explain the samples; the lowest loss wins (0: off)
+
 latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",
                            # from config/deepsdf_cpu.yaml), e.g. {max_iterations: 1000, lr: 5.0e-4}
                            # for the paper's fixed recipe

@@ -79,6 +79,10 @@ class ReconConfig:
     fit_overrides: dict = field(default_factory=dict)
     patches: PatchSampling = field(default_factory=PatchSampling)
     support: SupportPrior = field(default_factory=SupportPrior)
+    # Latent hypotheses per fit beyond the usual one (warm from the last fit, or cold from the
+    # mean code): the training codes that best explain the samples, each fitted from there with
+    # the warm recipe; the lowest final loss wins. 0 = off (the shipped behaviour).
+    training_code_starts: int = 0
     live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
     num_threads: int = 2
@@ -254,9 +258,34 @@ class Reconstructor:
         init = self.latent if (warm_start and self.latent is not None) else None
         result = fit_latent(self.decoder, points, sdf, self.fit_config,
                             mean_latent=self.mean_latent, init_latent=init, lower_bound=bound)
+        for code in self.best_training_codes(points, sdf, self.config.training_code_starts):
+            other = fit_latent(self.decoder, points, sdf, self.fit_config,
+                               mean_latent=self.mean_latent, init_latent=code, lower_bound=bound)
+            if other.loss < result.loss:
+                result = other
         self.latent = result.latent
         self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
         return self.last_fit
+
+    def best_training_codes(self, points: np.ndarray, sdf: np.ndarray, k: int,
+                            subset: int = 1024) -> list[torch.Tensor]:
+        """The ``k`` training latent codes with the lowest clamped L1 on (a subset of) the
+        samples, best first: starting points for fits near shapes the decoder knows."""
+        if k <= 0:
+            return []
+        from touchsdf_recon.losses import clamped_l1
+
+        rng = np.random.default_rng(self.config.patches.seed)
+        pick = rng.choice(len(points), min(subset, len(points)), replace=False)
+        p = torch.as_tensor(points[pick], dtype=torch.float32)
+        s = torch.as_tensor(sdf[pick], dtype=torch.float32)
+        clamp = self.fit_config.clamp
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
+                                             enabled=self.fit_config.bf16):
+            losses = [float(clamped_l1(self.decoder(p, z), s, clamp))
+                      for z in self.training_latents]
+        order = np.argsort(losses)[:k]
+        return [self.training_latents[i].clone() for i in order]
 
     def mesh(self, resolution: int | None = None, final: bool = False) -> MeshResult:
         """Mesh of the current latent in the normalised frame (live or final settings)."""
