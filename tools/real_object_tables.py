@@ -24,8 +24,8 @@ PRIORS = {  # CSV stem -> label
     "real_test_deepsdf_cpu_real": "procedural + real train",
     "real_test_deepsdf_cpu_real_aug": "procedural + real train + augmentation",
 }
-UNSEEN = {
-    "unseen_cnn_accessible": "shipped (procedural only)",
+UNSEEN = {  # one cold fit at 20 touches (evaluate --touches 20), the same for every prior
+    "unseen_cold_fit": "shipped (procedural only)",
     "unseen_deepsdf_cpu_real": "procedural + real train",
     "unseen_deepsdf_cpu_real_aug": "procedural + real train + augmentation",
 }
@@ -87,7 +87,8 @@ def main() -> int:
         floor = mean([r["chamfer_floor_30k"] for r in data if int(r["touches"]) == 20])
         out.append(f"| {label} | {f[10]:.3f} | {f[20]:.3f} | {f[40]:.3f} | {cd:.5f} | "
                    f"{floor:.5f} |")
-    out += ["", "Unseen procedural objects (30), 20 touches:", "",
+    out += ["", "Unseen procedural objects (30), one cold fit at 20 touches (`--touches 20`; the "
+            "warm chain of the main table scores 0.776 / 0.00054 with the shipped prior):", "",
             "| prior | F@1% | CD30k |", "|---|---|---|"]
     for stem, label in UNSEEN.items():
         data = [r for r in rows(stem) if int(r["touches"]) == 20]

@@ -29,6 +29,10 @@ TOUCHES="1 5 10 20 40"
 timed real_test evaluate --instances none --real test --touches $TOUCHES --workers 2 \
   --gallery docs/figures/gallery_real_test.png --output runs/eval_real_test
 keep runs/eval_real_test/results.csv docs/results/real_test_cnn_accessible.csv
+# One cold fit at 20 touches on the unseen objects: the protocol the other priors are compared in.
+timed unseen_cold_fit evaluate --instances 1000-1004 --touches 20 --workers 2 \
+  --output runs/eval_unseen_shipped_cold
+keep runs/eval_unseen_shipped_cold/results.csv docs/results/unseen_cold_fit.csv
 # Other priors to compare on the real test split and the unseen procedural objects (20 touches),
 # e.g. EXTRA_PRIORS="runs/deepsdf_cpu_real runs/deepsdf_cpu_real_aug" (docs/results.md).
 for prior in ${EXTRA_PRIORS:-}; do
