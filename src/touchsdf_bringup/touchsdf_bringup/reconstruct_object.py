@@ -43,6 +43,8 @@ class RunResult:
     # was) and the patches as the reconstruction kept them, in touch order
     truth_normalised: tuple[np.ndarray, np.ndarray] | None = None
     patches_normalised: list[np.ndarray] = field(default_factory=list)
+    # 4x4 normalised frame -> the input mesh file's own frame (identity for other specs)
+    to_source: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
 def parse_rotation(text: str) -> tuple[str, float] | None:
@@ -60,14 +62,6 @@ def parse_rotation(text: str) -> tuple[str, float] | None:
     if not math.isfinite(value):
         raise ValueError(f"bad rotation {text!r}: the angle must be finite")
     return axis, value
-
-
-def source_frame(spec: str) -> np.ndarray:
-    """4x4 from the normalised frame to the input file's own frame (identity for other specs)."""
-    from touchsdf_sim.objects import load_object
-
-    obj = load_object(spec)
-    return np.eye(4) if obj.to_source is None else np.asarray(obj.to_source)
 
 
 def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
@@ -95,6 +89,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     times = {"touch_s": 0.0, "perception_s": 0.0, "fit_s": 0.0, "meshing_s": 0.0,
              "metrics_s": 0.0}
     truth = load_object(object_spec)
+    to_source = np.eye(4) if truth.to_source is None else np.asarray(truth.to_source)
     if object_rotation is not None:
         truth = rotate_object(truth, *object_rotation)
     recon_config = recon_config or ReconConfig.from_yaml()
@@ -109,7 +104,8 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     placement = session.placement
     recon.set_object(placement.pose, placement.scale)
     wanted = sorted({c for c in checkpoints if 0 < c < touches} | {touches})
-    result = RunResult(metrics={}, mesh_normalised=(np.zeros((0, 3)), np.zeros((0, 3), int)))
+    result = RunResult(metrics={}, mesh_normalised=(np.zeros((0, 3)), np.zeros((0, 3), int)),
+                       to_source=to_source)
     attempts, skipped = 0, {}
     bar = tqdm(total=touches, desc=f"{object_spec}", unit="touch", disable=not progress,
                leave=False)
@@ -202,13 +198,13 @@ def baseline_metrics(recon, truth, seed: int) -> dict:
     return out
 
 
-def write_outputs(result: RunResult, output: Path, object_spec: str) -> None:
+def write_outputs(result: RunResult, output: Path) -> None:
     from touchsdf_recon.meshing import write_mesh
 
     output.mkdir(parents=True, exist_ok=True)
     vertices, faces = result.mesh_normalised
     if len(faces):
-        to_source = source_frame(object_spec)
+        to_source = result.to_source
         write_mesh(output / "mesh.obj", vertices @ to_source[:3, :3].T + to_source[:3, 3], faces)
         write_mesh(output / "mesh_normalised.obj", vertices, faces)
     tmp = output / f".metrics.json.{os.getpid()}"
@@ -271,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
                      arm="none" if args.whole_surface else args.arm, recon_config=config,
                      final_resolution=args.resolution, model_dir=args.model_dir,
                      object_rotation=rotation, scale=size)
-        write_outputs(result, args.output, spec)
+        write_outputs(result, args.output)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)
         return 1

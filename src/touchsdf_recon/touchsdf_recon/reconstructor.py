@@ -253,8 +253,10 @@ class Reconstructor:
             raise ValueError("no touches to fit")
         points, sdf = self.fit_samples()
         free_p, free_d = self.support_samples()
-        bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
-        points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
+        bound = None  # lower-bound samples only when the support prior adds some
+        if len(free_p):
+            bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
+            points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
         init = self.latent if (warm_start and self.latent is not None) else None
         result = fit_latent(self.decoder, points, sdf, self.fit_config,
                             mean_latent=self.mean_latent, init_latent=init, lower_bound=bound)

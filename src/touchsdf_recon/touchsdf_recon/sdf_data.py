@@ -21,6 +21,7 @@ so results do not depend on order, worker count or which objects were already wr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import re
@@ -292,16 +293,16 @@ def objects_from_yaml(data: Any, where: str, base_dir: Path | None = None) -> tu
         raise ValueError(f"{where}.augmentations must be an integer >= 0, got {copies!r}")
     specs += explicit
     for n in range(1, copies + 1):
-        specs += [_with_option(s, f"aug={n}") for s in explicit]
+        specs += [_augmentation_spec(s, n) for s in explicit]
     return tuple(specs)
 
 
-def _with_option(spec: str, option: str) -> str:
-    """``spec`` with one more ``@key=value`` option, in the canonical option order."""
+def _augmentation_spec(spec: str, number: int) -> str:
+    """``spec`` with ``@aug=number`` among its options, in the canonical option order."""
     from touchsdf_sim.objects import join_spec, split_spec
 
-    base, options = split_spec(f"{spec},{option}" if "@" in spec else f"{spec}@{option}")
-    return join_spec(base, options)
+    base, options = split_spec(spec)
+    return join_spec(base, dataclasses.replace(options, aug=number))
 
 
 def load_data_spec(path: str | os.PathLike) -> DataSpec:

@@ -43,8 +43,8 @@ sources:
 # The split is by object and fixed: `train` objects may be used to train priors and CNNs, `test`
 # objects never are. Judgement calls: YCB stacking cups, cans and the wine glass are `jar`
 # (open or closed revolved vessels without a handle, like the procedural jar's two forms); the
-# pitcher has a handle and is a `mug`. pybullet:mug (objects/mug_col.obj, shipped with pybullet)
-# is listed in objects.py and belongs to the test split.
+# pitcher has a handle and is a `mug`. pybullet:mug (objects/mug_col.obj, shipped with pybullet
+# and listed in objects.py, so nothing to fetch) is a test object too.
 objects:
   # --- test split: never used in any training ---
   ycb:025_mug: {category: mug, split: test}
@@ -75,3 +75,5 @@ objects:
   ycb:065-j_cups: {category: jar, split: train}
   objsim:cup: {category: jar, split: train}
   objsim:camera: {category: camera, split: train}
+  # --- test split, shipped with pybullet (listed last: the order evaluate has always used) ---
+  pybullet:mug: {category: mug, split: test}

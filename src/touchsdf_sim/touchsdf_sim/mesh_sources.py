@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import logging
 import os
 import subprocess
@@ -57,10 +58,19 @@ class RealObject:
 
 def load_catalogue(path: str | os.PathLike | None = None
                    ) -> tuple[dict[str, MeshSource], dict[str, RealObject]]:
-    """Sources and objects of the catalogue (default: the shipped config/real_objects.yaml)."""
+    """Sources and objects of the catalogue (default: the shipped config/real_objects.yaml).
+
+    Read once per file: load_object asks for it on every spec. Treat the result as read-only.
+    """
+    path = Path(path) if path else shipped_config_path("real_objects.yaml")
+    return _read_catalogue(str(path.resolve()))
+
+
+@functools.lru_cache(maxsize=8)
+def _read_catalogue(path_text: str) -> tuple[dict[str, MeshSource], dict[str, RealObject]]:
     from .procedural import CATEGORIES
 
-    path = Path(path) if path else shipped_config_path("real_objects.yaml")
+    path = Path(path_text)
     raw = load_yaml(path)
     sources: dict[str, MeshSource] = {}
     fields = set(MeshSource.__dataclass_fields__) - {"name"}
@@ -88,10 +98,9 @@ def load_catalogue(path: str | os.PathLike | None = None
 
 
 def real_objects(split: str | None = None, category: str | None = None) -> list[RealObject]:
-    """Catalogued real objects (pybullet:mug included), filtered by split and/or category."""
+    """Catalogued real objects, filtered by split and/or category."""
     _, objects = load_catalogue()
-    extra = [RealObject("pybullet:mug", "mug", "test")]
-    return [o for o in [*objects.values(), *extra]
+    return [o for o in objects.values()
             if (split is None or o.split == split) and (category is None or o.category == category)]
 
 

@@ -50,6 +50,7 @@ SHAPENET_SYNSETS: dict[str, str] = {
     "bowl": "02880940", "bottle": "02876657", "camera": "02942699",
     "jar": "03593526", "guitar": "03467517", "mug": "03797390",
 }
+_SYNSET_CATEGORIES = {synset: category for category, synset in SHAPENET_SYNSETS.items()}
 
 # Clean meshes in pybullet_data: name -> (path inside pybullet_data, the file's up axis, category).
 # Left out: duck_vhacd/lego_vhacd (convex decompositions), objects/mug.obj (open visual mesh;
@@ -523,11 +524,11 @@ def mesh_file_object(path: str | Path, max_faces: int = 10000, object_id: str | 
         vertices = vertices @ rotation_matrix("y", yaw).T
         rotation = rotation_matrix("y", yaw) @ rotation
         logger.info("%s: turned %.1f degrees about +Y into the %s frame", object_id, yaw, category)
-    diagonal = normalise(vertices)[2]
+    normalised, _, diagonal = normalise(vertices)
     if augmentation:
         from .augment import augment_vertices
 
-        vertices = augment_vertices(normalise(vertices)[0], augmentation) * diagonal
+        vertices = augment_vertices(normalised, augmentation) * diagonal
     return _finish(vertices, faces, max_faces, object_id, category, repaired,
                    source_diagonal=diagonal,
                    source_rotation=None if augmentation else rotation)
@@ -558,9 +559,13 @@ def _shapenet_object(model_dir: str, max_faces: int, spec: str) -> ObjectMesh:
     path = directory / "models" / "model_normalized.obj"
     if not path.is_file():
         raise ValueError(f"{spec}: ShapeNet model file {path} does not exist")
-    by_synset = {v: k for k, v in SHAPENET_SYNSETS.items()}
-    category = by_synset.get(directory.parent.name, "unknown")
+    category = _SYNSET_CATEGORIES.get(directory.parent.name, "unknown")
     return mesh_file_object(path, max_faces, f"shapenet:{directory}", category, up_axis="y")
+
+
+def _default_align(options: SpecOptions, category: str) -> bool:
+    """``@align=`` when given, else yes exactly when the object has a category."""
+    return options.align if options.align is not None else category != "unknown"
 
 
 def _registry_object(source_name: str, name: str, max_faces: int, spec: str,
@@ -573,9 +578,9 @@ def _registry_object(source_name: str, name: str, max_faces: int, spec: str,
     entry = catalogue.get(f"{source_name}:{name}")
     category = options.category or (entry.category if entry else "unknown")
     path = fetch_mesh(source, name)
-    align = options.align if options.align is not None else category != "unknown"
     return mesh_file_object(path, max_faces, join_spec(f"{source_name}:{name}", options),
-                            category, options.up or source.up_axis, align_yaw=align,
+                            category, options.up or source.up_axis,
+                            align_yaw=_default_align(options, category),
                             augmentation=options.aug,
                             yaw_correction_deg=entry.yaw_correction_deg if entry else 0.0)
 
@@ -591,9 +596,9 @@ def _pybullet_object(name: str, max_faces: int, spec: str,
     relative, up_axis, category = PYBULLET_MESHES[name]
     category = options.category or category
     path = Path(pybullet_data.getDataPath()) / relative
-    align = options.align if options.align is not None else category != "unknown"
     return mesh_file_object(path, max_faces, join_spec(f"pybullet:{name}", options), category,
-                            options.up or up_axis, align_yaw=align, augmentation=options.aug)
+                            options.up or up_axis, align_yaw=_default_align(options, category),
+                            augmentation=options.aug)
 
 
 def load_object(spec: str, max_faces: int = 10000, config: ProceduralConfig | None = None
@@ -615,16 +620,16 @@ def load_object(spec: str, max_faces: int = 10000, config: ProceduralConfig | No
     if prefix == "shapenet":
         _refuse_options(spec, options, allowed=("aug",))
         obj = _shapenet_object(base.removeprefix("shapenet:"), max_faces, spec)
-        return _augmented(obj, options, spec, max_faces)
+        return _augmented(obj, options)
     if prefix in _registry_sources():
         return _registry_object(prefix, base.partition(":")[2], max_faces, spec, options)
     if prefix == "file" or Path(base).exists() or not _PROCEDURAL_SPEC.match(base):
         path = base.removeprefix("file:")
         category = options.category or "unknown"
-        align = options.align if options.align is not None else category != "unknown"
         object_id = join_spec(f"file:{Path(path).expanduser().resolve()}", options)
         return mesh_file_object(path, max_faces, object_id, category, options.up or "z",
-                                align_yaw=align, augmentation=options.aug)
+                                align_yaw=_default_align(options, category),
+                                augmentation=options.aug)
     category, instance = _PROCEDURAL_SPEC.match(base).groups()
     category = category.lower()
     if category not in CATEGORIES:
@@ -635,7 +640,7 @@ def load_object(spec: str, max_faces: int = 10000, config: ProceduralConfig | No
         raise ValueError(f"{spec}: instance {instance!r} is not a non-negative integer")
     _refuse_options(spec, options, allowed=("aug",))
     obj = procedural_object(category, int(instance), max_faces, config)
-    return _augmented(obj, options, spec, max_faces)
+    return _augmented(obj, options)
 
 
 def spec_category(spec: str) -> str:
@@ -649,7 +654,7 @@ def spec_category(spec: str) -> str:
     if prefix == "pybullet" and name in PYBULLET_MESHES:
         return PYBULLET_MESHES[name][2]
     if prefix == "shapenet":
-        return {v: k for k, v in SHAPENET_SYNSETS.items()}.get(Path(name).parent.name, "unknown")
+        return _SYNSET_CATEGORIES.get(Path(name).parent.name, "unknown")
     if prefix in _registry_sources():
         from .mesh_sources import load_catalogue
 
@@ -672,7 +677,7 @@ def _refuse_options(spec: str, options: SpecOptions, allowed: tuple[str, ...]) -
                          f"(allowed: {list(allowed)})")
 
 
-def _augmented(obj: ObjectMesh, options: SpecOptions, spec: str, max_faces: int) -> ObjectMesh:
+def _augmented(obj: ObjectMesh, options: SpecOptions) -> ObjectMesh:
     """The object itself, or its augmentation ``options.aug`` (renormalised, same faces)."""
     if not options.aug:
         return obj
