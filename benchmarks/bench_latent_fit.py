@@ -6,6 +6,10 @@ touch is a disc of the true surface around a random surface point (radius --patc
 giving 100 surface points (sdf 0) and 100 each at +-offset along the normal, 300 points.
 The model card's cpu recipe is run side by side with the paper's recipe (lr 5e-4, 1000
 iterations, all points, float32). Quality: CD (2048 samples) of the 128^3 mesh vs the object.
+Placement (issue #13): the same touches placed in the world and fitted by the reconstruction
+core twice, side by side: told the true placement (known), and told one off by --placement-error
+(default 2 cm, 20 %, any yaw) with placement: estimate; then one more touch with each (a warm
+update). Goal: the estimate fit at most 2x the known one; CD30k / F@1% scored in the true frame.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
 """
 
@@ -71,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-paper", action="store_true", help="skip the paper recipe")
+    parser.add_argument("--placement-error", default="0.02,0.2,any,0",
+                        help="told placement error of the estimate run (POS_M,SCALE,YAW,TILT)")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     try:
@@ -113,7 +119,44 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cpu recipe vs paper recipe: {paper.time_s / t_cpu.time_s:.1f}x faster")
     print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
           f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
+    bench_placement(args, obj, touches)
     return 0
+
+
+def bench_placement(args, obj, touches) -> None:
+    """Known vs estimated placement through Reconstructor, the same touches in the world."""
+    from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+    from touchsdf_sim.placement_prior import PlacementError, told_placement
+    from touchsdf_sim.scene import SceneConfig, placement_pose
+
+    scale = 0.2
+    pose = placement_pose(obj.vertices, replace(SceneConfig(), object_scale=scale))
+    error = PlacementError.parse(args.placement_error)
+    base = ReconConfig.from_yaml()
+    base = replace(base, num_threads=args.threads, model_dir=args.model,
+                   patches=replace(base.patches, offsets=()))  # the touches carry their offsets
+    times = {}
+    for mode in ("known", "estimate"):
+        recon = Reconstructor(replace(base, placement=replace(base.placement, mode=mode)))
+        told = (pose, scale) if mode == "known" else told_placement(pose, scale, error,
+                                                                    args.seed)
+        recon.set_object(*told)
+        for i, (p, d) in enumerate(touches):
+            world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
+            recon.add_patch(i, world, np.zeros_like(world), scale * d.astype(np.float64))
+            if i + 1 == args.touches:
+                full = recon.fit(warm_start=False)
+        more = recon.fit()
+        mesh = recon.mesh(resolution=128)
+        true_frame = (recon.to_world(mesh.vertices) - pose[:3, 3]) @ pose[:3, :3] / scale
+        m = mesh_metrics(true_frame, mesh.faces, obj.vertices, obj.faces)
+        times[mode] = full.result.time_s
+        told_label = "true placement" if mode == "known" else f"told {error.label()}"
+        print(f"{f'placement {mode} ({told_label})':>34}: {full.result.time_s:6.2f} s full fit, "
+              f"{more.result.time_s:5.2f} s +1 touch; true frame CD30k "
+              f"{m['chamfer_distance_30k']:.5f}, F@1% {m['fscore_1pct']:.3f}", flush=True)
+    print(f"goal: estimate full fit {times['estimate']:.2f} s vs known {times['known']:.2f} s = "
+          f"{times['estimate'] / times['known']:.1f}x (<= 2x)")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LocalSurface.msg"
   "msg/ObjectInfo.msg"
   "msg/Reconstruction.msg"
+  "msg/PlacementEstimate.msg"
   "srv/Touch.srv"
   "srv/LoadObject.srv"
   "srv/Reconstruct.srv"

@@ -5,12 +5,18 @@ launch:
   - arg: {name: num_touches, default: "20"}
   - arg: {name: rate_hz, default: "2.0"}
   - arg: {name: seed, default: "0"}
+  # estimate: sim publishes only a prior placement (off by placement_error) and no ground
+  # truth; recon estimates position, yaw and size with the shape
+  - arg: {name: placement, default: "known"}
+  - arg: {name: placement_error, default: "0.02,0.2,any,0"}
   - group:
       - push_ros_namespace: {namespace: touchsdf}
       - node:
           pkg: touchsdf_recon
           exec: recon_node
-          param: [{from: "$(find-pkg-share touchsdf_bringup)/config/recon.yaml"}]
+          param:
+            - {from: "$(find-pkg-share touchsdf_bringup)/config/recon.yaml"}
+            - {name: placement, value: "$(var placement)"}
       - node:
           pkg: touchsdf_perception
           exec: perception_node
@@ -24,3 +30,5 @@ launch:
             - {name: num_touches, value: "$(var num_touches)"}
             - {name: rate_hz, value: "$(var rate_hz)"}
             - {name: seed, value: "$(var seed)"}
+            - {name: placement, value: "$(var placement)"}
+            - {name: placement_error, value: "$(var placement_error)"}

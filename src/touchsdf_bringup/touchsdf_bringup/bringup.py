@@ -8,6 +8,10 @@ The session ends when the reconstruction has used every touch: the final mesh is
 recon's `reconstruct` service, the recorder is stopped (bag complete), and OUTPUT gets mesh.obj,
 mesh.ply, reconstruction.png, cd_vs_touches.png, metrics.json and bag/. Exits non-zero if a node
 dies or the session times out; Ctrl-C ends every process.
+``--placement estimate`` runs the graph as a real deployment would: sim publishes only a prior
+placement (off by ``--placement-error``) and no ground truth, recon estimates the placement, and
+the truth reaches nobody but this evaluation (OUTPUT/truth.json), which scores the world-frame mesh
+against the true object in its true frame.
 """
 
 from __future__ import annotations
@@ -35,7 +39,9 @@ def graph_specs(args, output: Path) -> list[NodeSpec]:
     config = lambda name: share_file("touchsdf_bringup", "config", name)  # noqa: E731
     specs = [
         NodeSpec("touchsdf_recon", "recon_node", "recon", params_file=config("recon.yaml"),
-                 params={"model_dir": args.model_dir} if args.model_dir else {}),
+                 params={**({"model_dir": args.model_dir} if args.model_dir else {}),
+                         **({"placement": args.placement}
+                            if getattr(args, "placement", None) else {})}),
         NodeSpec("touchsdf_perception", "perception_node", "perception",
                  params_file=config("perception.yaml"),
                  params={"mode": args.mode} if args.mode else {}),
@@ -50,8 +56,17 @@ def graph_specs(args, output: Path) -> list[NodeSpec]:
     specs.append(NodeSpec("touchsdf_sim", "sim_node", "sim", params_file=config("sim.yaml"),
                           params={"object": args.object, "num_touches": args.touches,
                                   "rate_hz": args.rate, "seed": args.seed,
-                                  "wait_for_subscribers": waiting, **size_params(args)}))
+                                  "wait_for_subscribers": waiting, **size_params(args),
+                                  **placement_params(args, output)}))
     return specs
+
+
+def placement_params(args: argparse.Namespace, output: Path) -> dict:
+    """sim_node parameters of ``--placement estimate`` (the prior it publishes, the truth file)."""
+    if getattr(args, "placement", None) != "estimate":
+        return {}
+    return {"placement": "estimate", "placement_error": args.placement_error,
+            "truth_file": str(output / "truth.json")}
 
 
 def size_params(args: argparse.Namespace) -> dict:
@@ -76,7 +91,7 @@ class SessionProbe:
         from rclpy.signals import SignalHandlerOptions
         from touchsdf_msgs_py import topics as t
 
-        from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
+        from touchsdf_msgs.msg import LocalSurface, ObjectInfo, PlacementEstimate, Reconstruction
 
         # rclpy's own handlers would swallow SIGINT/SIGTERM (only its context would end, and the
         # session loop would wait for --timeout): main() turns both into KeyboardInterrupt.
@@ -86,8 +101,11 @@ class SessionProbe:
         self.reconstructions: list = []
         self.patches: list = []
         self.object = None
+        self.placement = None
         self.node.create_subscription(Reconstruction, t.RECONSTRUCTION, self._on_recon,
                                       t.RECONSTRUCTION_QOS)
+        self.node.create_subscription(PlacementEstimate, t.PLACEMENT, self._on_placement,
+                                      t.PLACEMENT_QOS)
         self.node.create_subscription(LocalSurface, t.LOCAL_SURFACE, self._on_patch,
                                       t.LOCAL_SURFACE_QOS)
         self.node.create_subscription(ObjectInfo, t.OBJECT, self._on_object, t.OBJECT_QOS)
@@ -113,6 +131,10 @@ class SessionProbe:
     def _on_object(self, msg) -> None:
         with self.lock:
             self.object = msg
+
+    def _on_placement(self, msg) -> None:
+        with self.lock:
+            self.placement = msg
 
     def touches_reconstructed(self) -> int:
         with self.lock:
@@ -154,7 +176,24 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
     vertices, faces = mesh_to_arrays(recon.mesh)
     write_mesh(output / "mesh.ply", vertices, faces)
     info = probe.object
-    pose, scale = pose_to_matrix(info.pose), info.scale
+    pose, scale, truth_uri = pose_to_matrix(info.pose), info.scale, info.mesh_uri
+    truth_file = output / "truth.json"
+    placement_metrics: dict = {}
+    if getattr(args, "placement", None) == "estimate":  # the truth only the sim and we know
+        from touchsdf_sim.placement_prior import placement_error_of
+
+        true = json.loads(truth_file.read_text())
+        pose, scale, truth_uri = np.asarray(true["pose"]), float(true["scale"]), true["mesh_uri"]
+        with probe.lock:
+            estimate = probe.placement
+        if estimate is not None:
+            placement_metrics = {
+                "placement": estimate.mode,
+                **placement_error_of(pose_to_matrix(estimate.pose), estimate.scale, pose, scale),
+                **{f"told_{k}": v for k, v in placement_error_of(
+                    pose_to_matrix(estimate.told_pose), estimate.told_scale, pose,
+                    scale).items()},
+                "yaw_spread_deg": estimate.yaw_spread_deg}
 
     def normalised(points):
         return (np.asarray(points, np.float64) - pose[:3, 3]) @ pose[:3, :3] / scale
@@ -162,7 +201,7 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
     with probe.lock:
         recons = sorted(probe.reconstructions, key=lambda r: r.num_touches)
         patches = sorted(probe.patches, key=lambda p: p.touch_id)
-    truth = load_ground_truth(info.mesh_uri)
+    truth = load_ground_truth(truth_uri)
     patch_points = [normalised(pointcloud2_to_array(p.points, ("x", "y", "z"))) for p in patches]
     cd = recon.chamfer_distance if math.isfinite(recon.chamfer_distance) else None
     final_metrics: dict = {}
@@ -184,7 +223,7 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
     metrics = {
         "object": info.object_id, "category": info.category, "touches_used": recon.num_touches,
         "chamfer_distance": cd, "fscore_1pct": _finite(recon.fscore_1pct), **final_metrics,
-        "final_mesh_resolution": recon.mesh_resolution,
+        **placement_metrics, "final_mesh_resolution": recon.mesh_resolution,
         "frame": "normalised object frame (bbox diagonal 1); chamfer_distance: 2048 samples, "
                  "_10k/_30k: 10000/30000; chamfer_floor*: two samplings of the truth; curve: "
                  "the live meshes (128^3), 2048 samples",
@@ -241,6 +280,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resolution", type=int, default=256, help="final mesh grid")
     parser.add_argument("--timeout", type=float, default=600.0, help="session limit, seconds")
     parser.add_argument("--quiet", action="store_true", help="do not echo node logs")
+    parser.add_argument("--placement", choices=("known", "estimate"), default=None,
+                        help="estimate: sim publishes only a prior placement (--placement-error) "
+                        "and recon estimates it (default: the configs', known)")
+    parser.add_argument("--placement-error", default="0.02,0.2,any,0",
+                        metavar="POS_M,SCALE_FRAC,YAW,TILT",
+                        help="with --placement estimate: error of the prior sim publishes")
     add_object_options(parser)
     args = parser.parse_args(argv)
     if args.touches < 1 or args.rate <= 0:
@@ -248,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         size_params(args)
+        from touchsdf_sim.placement_prior import PlacementError
+
+        PlacementError.parse(args.placement_error)
     except ValueError as err:
         print(f"bringup: error: {err}", file=sys.stderr)
         return 2

@@ -40,6 +40,8 @@ import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
 from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
 
+from touchsdf_bringup.reconstruct_object import add_placement_options
+
 TOUCH_COUNTS = (1, 5, 10, 20, 40)
 METRICS = ("chamfer_distance", "chamfer_distance_10k", "chamfer_distance_30k", "chamfer_floor",
            "chamfer_floor_10k", "chamfer_floor_30k", "fscore_1pct", "fscore_2pct")
@@ -118,6 +120,7 @@ def _one_run(job: dict) -> dict:
 
     torch.set_num_threads(job["threads"])
     from touchsdf_recon.reconstructor import ReconConfig
+    from touchsdf_sim.placement_prior import PlacementError
 
     from touchsdf_bringup.reconstruct_object import _jsonable, run
 
@@ -132,7 +135,9 @@ def _one_run(job: dict) -> dict:
                  accessible_only=job["accessible_only"],
                  arm="xarm6" if job["accessible_only"] else "none",
                  checkpoints=job["touches"], recon_config=config, progress=False,
-                 baselines=job["baselines"], object_rotation=rotation, scale=job.get("size"))
+                 baselines=job["baselines"], object_rotation=rotation, scale=job.get("size"),
+                 placement=job.get("placement"), estimate_tilt=job.get("estimate_tilt"),
+                 placement_error=PlacementError.parse(job.get("placement_error", "none")))
     out = _jsonable({**result.metrics, "setup": job["setup"]})
     path = Path(job["out"])
     if job["gallery"]:
@@ -152,7 +157,10 @@ def rows_of(run: dict) -> list[dict]:
                "seed": run["seed"], "mode": run["mode"],
                "rotation_axis": run.get("rotation_axis", "none"),
                "rotation_deg": run.get("rotation_deg", 0.0),
-               "deepsdf_model": run.get("deepsdf_model", ""), "touches": entry["touches"]}
+               "deepsdf_model": run.get("deepsdf_model", ""),
+               "placement": run.get("placement", "known"),
+               "placement_error": run.get("placement_error", "none"),
+               "touches": entry["touches"]}
         row.update({k: v for k, v in entry.items() if k != "touches"})
         rows.append(row)
     return rows
@@ -175,7 +183,7 @@ def summarise(rows: list[dict], metric: str = "chamfer_distance_30k") -> str:
     lines = [head, "|" + "---|" * (len(touches) + 1)]
     for cat in [*cats, "mean"]:
         vals = [cell.get((cat, t), []) for t in touches]
-        digits = 3 if metric.startswith("fscore") else 5
+        digits = 3 if metric.startswith("fscore") else 1 if metric.startswith("placement") else 5
         text = [f"{np.mean(v):.{digits}f} ± {np.std(v):.{digits}f}" if v else "-" for v in vals]
         name = f"**{cat}**" if cat == "mean" else cat
         lines.append(f"| {name} | " + " | ".join(text) + " |")
@@ -348,10 +356,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="also keep meshes and patches and draw one object per category")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--output", type=Path, required=True)
+    add_placement_options(parser)
     add_object_options(parser)
     args = parser.parse_args(argv)
     try:
+        from touchsdf_sim.placement_prior import PlacementError
+
         from touchsdf_bringup.reconstruct_object import parse_rotation
+
+        placement_error = PlacementError.parse(args.placement_error).label()
 
         instances = [] if args.instances == "none" else parse_instances(args.instances)
         specs = [f"{c}:{i}" for c in args.categories for i in instances]
@@ -374,6 +387,9 @@ def main(argv: list[str] | None = None) -> int:
              "deepsdf_dir": args.deepsdf_dir, "recon_config": args.recon_config}
     if size is not None:  # runs without it were made at the default size
         setup["size"] = size
+    if args.placement is not None or placement_error != PlacementError().label():
+        setup.update(placement=args.placement, placement_error=placement_error,
+                     estimate_tilt=args.estimate_tilt)
     jobs, done, gallery_runs = [], [], []
     for spec in specs:
         for seed in args.seeds:
@@ -394,7 +410,9 @@ def main(argv: list[str] | None = None) -> int:
                              "rotation": rotation, "deepsdf_dir": args.deepsdf_dir,
                              "gallery": args.gallery is not None, "setup": setup,
                              "threads": 1 if args.workers > 1 else 2, "out": str(out),
-                             "size": size})
+                             "size": size, "placement": args.placement,
+                             "placement_error": placement_error,
+                             "estimate_tilt": args.estimate_tilt})
     from tqdm import tqdm
 
     started, failures = time.perf_counter(), []
@@ -440,6 +458,14 @@ def main(argv: list[str] | None = None) -> int:
                     summarise(group, "chamfer_distance_10k"), "",
                     f"Chamfer distance with 2048 samples (TouchSDF's tables){pose}:", "",
                     summarise(group, "chamfer_distance"), "", floor_line(group)]
+        if any(r.get("placement") == "estimate" or r.get("placement_error", "none") != "none"
+               for r in group):
+            summary += ["", f"Placement error after the fit{pose} (told: "
+                        f"{group[0].get('placement_error')}, placement "
+                        f"{group[0].get('placement')}), mean:", "",
+                        summarise(group, "placement_position_error_mm"), "",
+                        summarise(group, "placement_scale_error_pct"), "",
+                        summarise(group, "placement_yaw_error_deg")]
     ref_touches = 20 if 20 in args.touches else max(args.touches)
     canonical_rows = by_rotation.get(("none", 0.0)) or rows
     table = baseline_table(canonical_rows, ref_touches)

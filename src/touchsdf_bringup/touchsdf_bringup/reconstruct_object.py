@@ -10,6 +10,11 @@ Metrics are in the normalised object frame (DESIGN.md): CD with 2048, 10000 and 
 beside its floor (two samplings of the true surface), and F-scores at 1 % and 2 % (30000 samples).
 ``--rotation AXIS:DEG`` turns the object about its normalised frame while the reconstruction still
 assumes the canonical pose (the paper's pose sensitivity, appendix Table 3).
+``--placement-error POS_M,SCALE_FRAC,YAW_DEG,TILT_DEG`` tells the reconstruction a wrong placement
+(drawn from the seed; YAW_DEG may be ``any``), which ``--placement known`` takes as the truth and
+``--placement estimate`` as a prior to correct. Either way the mesh is placed in the world with
+the placement in use and scored against the true object in its true frame, and metrics.json
+carries the placement error before (told_*) and after the fit.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
 from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
+from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 
 DEFAULT_CHECKPOINTS = (1, 5, 10, 20, 40)
 
@@ -69,13 +75,17 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         recon_config=None, final_resolution: int | None = None, max_attempts_per_touch: int = 10,
         model_dir: str | None = None, progress: bool = True,
         baselines: bool = False, object_rotation: tuple[str, float] | None = None,
-        scale: float | str | None = None) -> RunResult:
+        scale: float | str | None = None, placement: str | None = None,
+        placement_error: PlacementError | None = None,
+        estimate_tilt: bool | None = None) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count.
 
     ``object_rotation`` (axis, degrees) turns the simulated object and the ground truth the same
     way; the reconstruction is not told. A ``{category}`` in ``recon_config.model_dir`` becomes
     the object's category (one DeepSDF model per category, appendix Table 5). ``scale``: the
-    placed size (metres, "native" or None for the scene's 0.2 m).
+    placed size (metres, "native" or None for the scene's 0.2 m). ``placement`` (known |
+    estimate; None: the recon config's) and ``placement_error``: what recon is told (above);
+    ``estimate_tilt`` (None: the recon config's) frees the tilt in ``estimate``.
     """
     from touchsdf_perception.perception_node import shipped_model_dir
     from touchsdf_perception.predictor import PatchPredictor
@@ -100,9 +110,30 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                          object_rotation=object_rotation, scale=scale)
     predictor = PatchPredictor(mode, (model_dir or str(shipped_model_dir())) if mode == "cnn"
                                else None)
+    changes = {k: v for k, v in (("mode", placement), ("estimate_tilt", estimate_tilt))
+               if v is not None}
+    if changes:
+        recon_config = dataclasses.replace(recon_config, placement=dataclasses.replace(
+            recon_config.placement, **changes))
     recon = Reconstructor(recon_config)
-    placement = session.placement
-    recon.set_object(placement.pose, placement.scale)
+    truth_pose, truth_scale = session.placement.pose, session.placement.scale
+    placement_error = placement_error or PlacementError()
+    told_pose, told_scale = told_placement(truth_pose, truth_scale, placement_error, seed,
+                                           recon_config.support.table_z_m)
+    recon.set_object(told_pose, told_scale)
+
+    def in_true_frame(vertices: np.ndarray) -> np.ndarray:
+        """Object-frame vertices placed with recon's placement, in the true normalised frame."""
+        world = recon.to_world(vertices)
+        return (world - truth_pose[:3, 3]) @ truth_pose[:3, :3] / truth_scale if len(
+            world) else world
+
+    def told_in_true_frame(points: np.ndarray) -> np.ndarray:
+        world = points * told_scale @ told_pose[:3, :3].T + told_pose[:3, 3]
+        return (world - truth_pose[:3, 3]) @ truth_pose[:3, :3] / truth_scale
+
+    def placement_metrics() -> dict:
+        return placement_error_of(*recon.placement(), truth_pose, truth_scale)
     wanted = sorted({c for c in checkpoints if 0 < c < touches} | {touches})
     result = RunResult(metrics={}, mesh_normalised=(np.zeros((0, 3)), np.zeros((0, 3), int)),
                        to_source=to_source)
@@ -142,14 +173,16 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                 mesh = recon.mesh(final_resolution, final=True) if final else recon.mesh()
                 times["meshing_s"] += time.perf_counter() - t0
                 t0 = time.perf_counter()
-                m = mesh_metrics(mesh.vertices, mesh.faces, truth.vertices, truth.faces, seed)
+                vertices = in_true_frame(mesh.vertices)
+                m = mesh_metrics(vertices, mesh.faces, truth.vertices, truth.faces, seed)
                 times["metrics_s"] += time.perf_counter() - t0
                 entry = {"touches": len(recon.patches), **m, "loss": fit.result.loss,
-                         "iterations": fit.result.iterations, "fit_time_s": fit.result.time_s}
+                         "iterations": fit.result.iterations, "fit_time_s": fit.result.time_s,
+                         **placement_metrics()}
                 if baselines:
                     entry.update(baseline_metrics(recon, truth, seed))
                 result.curve.append(entry)
-                result.mesh_normalised = (mesh.vertices, mesh.faces)
+                result.mesh_normalised = (vertices, mesh.faces)
                 result.metrics = m
     finally:
         bar.close()
@@ -160,26 +193,44 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     if len(recon.patches) < touches:  # ran out of attempts: fit what there is
         fit = recon.fit()
         mesh = recon.mesh(final_resolution, final=True)
-        result.mesh_normalised = (mesh.vertices, mesh.faces)
-        result.metrics = mesh_metrics(mesh.vertices, mesh.faces, truth.vertices, truth.faces,
-                                      seed)
+        vertices = in_true_frame(mesh.vertices)
+        result.mesh_normalised = (vertices, mesh.faces)
+        result.metrics = mesh_metrics(vertices, mesh.faces, truth.vertices, truth.faces, seed)
         result.curve.append({"touches": len(recon.patches), **result.metrics,
                              "loss": fit.result.loss, "iterations": fit.result.iterations,
-                             "fit_time_s": fit.result.time_s})
+                             "fit_time_s": fit.result.time_s, **placement_metrics()})
     result.truth_normalised = (truth.vertices, truth.faces)
-    result.patches_normalised = [recon.patches[i].points for i in recon.touch_ids]
+    result.patches_normalised = [told_in_true_frame(recon.patches[i].points)
+                                 for i in recon.touch_ids]
     axis, degrees = object_rotation or ("none", 0.0)
+    told = {f"told_{k}": v for k, v in placement_error_of(
+        told_pose, told_scale, truth_pose, truth_scale).items()}
     result.metrics = {
         "object": truth.object_id, "category": truth.category, "seed": seed, "mode": mode,
         "rotation_axis": axis, "rotation_deg": degrees,
+        "placement": recon_config.placement.mode, "placement_error": placement_error.label(),
+        **told, **placement_metrics(),
         "deepsdf_model": str(recon_config.resolved_model_dir()),
         "accessible_only": accessible_only, "touches_requested": touches,
         "touches_used": len(recon.patches), "attempts": attempts, "skipped": skipped,
-        **result.metrics, "frame": "normalised object frame (bbox diagonal 1)",
+        **result.metrics, "frame": "true normalised object frame (bbox diagonal 1)",
         "curve": result.curve, "time_s": time.perf_counter() - started,
         "times": {k: round(v, 3) for k, v in times.items()},
     }
     return result
+
+
+def add_placement_options(parser: argparse.ArgumentParser) -> None:
+    """--placement and --placement-error (reconstruct_object, evaluate)."""
+    parser.add_argument("--placement", choices=("known", "estimate"), default=None,
+                        help="known: recon takes the told placement as the truth; estimate: it "
+                        "fits position, yaw and size with the shape (default: recon config's, "
+                        "known)")
+    parser.add_argument("--placement-error", default="none", metavar="POS_M,SCALE_FRAC,YAW,TILT",
+                        help="error of the placement recon is told, drawn from the seed, e.g. "
+                        "0.02,0.2,any,10 (YAW in deg or 'any', TILT in deg; default none)")
+    parser.add_argument("--estimate-tilt", action="store_true", default=None,
+                        help="with --placement estimate: the tilt is unknown too (fit it)")
 
 
 def baseline_metrics(recon, truth, seed: int) -> dict:
@@ -245,12 +296,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rotation", default="none",
                         help="AXIS:DEG: turn the object about its normalised x, y or z axis "
                         "(the reconstruction still assumes the canonical pose)")
+    add_placement_options(parser)
     add_object_options(parser)
     args = parser.parse_args(argv)
     try:
         if args.touches < 1:
             raise ValueError("--touches must be >= 1")
         rotation = parse_rotation(args.rotation)
+        placement_error = PlacementError.parse(args.placement_error)
         spec = object_spec(args.object, args)
         size = parse_size(args.size)
     except ValueError as err:
@@ -266,7 +319,8 @@ def main(argv: list[str] | None = None) -> int:
                      accessible_only=not args.whole_surface,
                      arm="none" if args.whole_surface else args.arm, recon_config=config,
                      final_resolution=args.resolution, model_dir=args.model_dir,
-                     object_rotation=rotation, scale=size)
+                     object_rotation=rotation, scale=size, placement=args.placement,
+                     placement_error=placement_error, estimate_tilt=args.estimate_tilt)
         write_outputs(result, args.output)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)
@@ -276,6 +330,13 @@ def main(argv: list[str] | None = None) -> int:
           f"(floor {m['chamfer_floor_30k']:.5f}), F@1% {m['fscore_1pct']:.3f}, CD 2048 "
           f"{m['chamfer_distance']:.5f} (floor {m['chamfer_floor']:.5f}), {m['time_s']:.1f} s "
           f"-> {args.output}/metrics.json")
+    if m["placement"] == "estimate" or not placement_error.is_zero:
+        print(f"  placement {m['placement']}: told off by "
+              f"{m['told_placement_position_error_mm']:.1f} mm, "
+              f"{m['told_placement_scale_error_pct']:+.1f} %, "
+              f"yaw {m['told_placement_yaw_error_deg']:.0f} deg; in use off by "
+              f"{m['placement_position_error_mm']:.1f} mm, {m['placement_scale_error_pct']:+.1f} %, "
+              f"yaw {m['placement_yaw_error_deg']:.0f} deg")
     return 0
 
 

@@ -31,6 +31,7 @@ OBJECT = "object"                    # touchsdf_msgs/ObjectInfo, sim or operator
 LOCAL_SURFACE = "local_surface"      # touchsdf_msgs/LocalSurface, perception -> recon
 RECONSTRUCTION = "reconstruction"    # touchsdf_msgs/Reconstruction, recon -> anyone
 MESH_MARKER = "mesh_marker"          # visualization_msgs/Marker TRIANGLE_LIST, recon -> RViz/Foxglove
+PLACEMENT = "placement"              # touchsdf_msgs/PlacementEstimate, recon -> anyone
 DIAGNOSTICS = "/diagnostics"         # diagnostic_msgs/DiagnosticArray, every node
 
 TACTILE_HISTORY = 100         # contacts a tactile publisher keeps for late joiners (256 KB each)
@@ -48,6 +49,7 @@ LOCAL_SURFACE_QOS = QoSProfile(depth=LOCAL_SURFACE_HISTORY, reliability=Reliabil
 RECONSTRUCTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MESH_MARKER_QOS = RECONSTRUCTION_QOS
+PLACEMENT_QOS = RECONSTRUCTION_QOS
 DIAGNOSTICS_QOS = QoSProfile(depth=10)
 
 #: Every topic of the contract with its message type name and QoS (used by bag_record and tests).
@@ -58,6 +60,7 @@ CONTRACT: dict[str, tuple[str, QoSProfile]] = {
     LOCAL_SURFACE: ("touchsdf_msgs/msg/LocalSurface", LOCAL_SURFACE_QOS),
     RECONSTRUCTION: ("touchsdf_msgs/msg/Reconstruction", RECONSTRUCTION_QOS),
     MESH_MARKER: ("visualization_msgs/msg/Marker", MESH_MARKER_QOS),
+    PLACEMENT: ("touchsdf_msgs/msg/PlacementEstimate", PLACEMENT_QOS),
 }
 
 DURABILITIES = ("transient_local", "volatile")

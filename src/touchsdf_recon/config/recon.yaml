@@ -24,6 +24,29 @@ support:                   # free space the placement implies (lower-bound sampl
 training_code_starts: 0    # extra fits per update, each started from one of the training codes
                            # that best explain the samples; the lowest loss wins (0: off)
 
+placement:                 # where the object is (docs/architecture.md, "Placement from touch")
+  mode: known              # known: ObjectInfo's pose and scale are the truth (simulation);
+                           # estimate: they are a prior (where it stands, about how big) and
+                           # the fit estimates position, yaw, size (and tilt) with the shape
+  yaw_hypotheses: 8        # estimate: fresh starts with yaws spread over 360 deg ...
+  scale_hypotheses: [0.85, 1.0, 1.18]  # ... times these sizes relative to the told one
+  yaw_known: false         # the told yaw is right: fresh starts at yaw 0 only
+  estimate_tilt: false     # also fit a tilt (<= max_tilt_deg) about the two horizontal axes
+  max_tilt_deg: 20.0
+  survivors: 2             # hypotheses kept after a fit, warm starts of the next
+  search_iterations: 300   # a search (successive halving of the fresh + warm hypotheses);
+                           # one runs when the touch count has doubled since the last
+  refine_iterations: 120   # a fit of the survivors alone
+  points_per_hypothesis: 384  # fit samples per hypothesis per iteration
+  max_translation: 0.4     # |offset| per axis from the told centre (normalised; 0.1 = 2 cm at 0.2 m)
+  max_scale_change: 1.5    # size within [1/1.5, 1.5] x the told size
+  on_table: true           # the object stands on the table (support.table_z_m): free space
+                           # below it, and its lowest point rests on it
+  contact_weight: 1.0
+  contact_radius: 0.6      # footprint (normalised units) where the resting point is sought
+  contact_samples: 96
+  seed: 0
+
 latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",
                            # from config/deepsdf_cpu.yaml), e.g. {max_iterations: 1000, lr: 5.0e-4}
                            # for the paper's fixed recipe

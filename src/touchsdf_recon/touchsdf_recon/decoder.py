@@ -147,22 +147,37 @@ class Decoder(nn.Module):
         self._skip = frozenset(config.skip_layers)
 
     def _first_linear(
-        self, layer: nn.Linear, prefix: torch.Tensor | None, latent: torch.Tensor, enc: torch.Tensor
+        self, layer: nn.Linear, prefix: torch.Tensor | None, latent: torch.Tensor,
+        enc: torch.Tensor, group: int = 0,
     ) -> torch.Tensor:
-        """layer([prefix, latent, enc]) without materialising a shared latent N times."""
-        if latent.dim() == 2:
+        """layer([prefix, latent, enc]) without materialising a shared latent N times.
+
+        ``group`` > 0: ``latent`` is (K, L), one code per consecutive run of ``group`` points
+        (batched hypotheses); its product is taken once per code, not once per point.
+        """
+        if latent.dim() == 2 and not group:
             parts = [latent, enc] if prefix is None else [prefix, latent, enc]
             return layer(torch.cat(parts, dim=1))
         weight = layer.weight
         off = 0 if prefix is None else prefix.shape[1]
-        n_lat = latent.shape[0]
+        n_lat = latent.shape[-1]
         out = linear(enc, weight[:, off + n_lat :], layer.bias)
         if prefix is not None:
             out = out + linear(prefix, weight[:, :off])
-        return out + linear(latent, weight[:, off : off + n_lat])
+        code = linear(latent, weight[:, off : off + n_lat])
+        return out + (code.repeat_interleave(group, dim=0) if group else code)
 
     def forward(self, xyz: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        """SDF (N,) of points (N, 3) under one code (L,) or one code per point (N, L); or,
+        for K hypotheses at once, SDF (K, M) of points (K, M, 3) under codes (K, L)."""
         cfg = self.config
+        if xyz.dim() == 3:
+            if latent.shape != (xyz.shape[0], cfg.latent_size) or xyz.shape[2] != 3:
+                raise ValueError(
+                    f"batched points (K, M, 3) need latents (K, {cfg.latent_size}), got points "
+                    f"{tuple(xyz.shape)} and latents {tuple(latent.shape)}")
+            k, m = xyz.shape[:2]
+            return self._forward(xyz.reshape(k * m, 3), latent, group=m).reshape(k, m)
         if latent.dim() == 1:
             if latent.shape[0] != cfg.latent_size:
                 raise ValueError(
@@ -176,15 +191,19 @@ class Decoder(nn.Module):
                 )
         else:
             raise ValueError(f"latent must be 1-D or 2-D, got shape {tuple(latent.shape)}")
+        return self._forward(xyz, latent)
+
+    def _forward(self, xyz: torch.Tensor, latent: torch.Tensor, group: int = 0) -> torch.Tensor:
+        cfg = self.config
         enc = self.encoding(xyz)
         latent = latent.float()
         h: torch.Tensor | None = None
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
             if i == 0:
-                h = self._first_linear(layer, None, latent, enc)
+                h = self._first_linear(layer, None, latent, enc, group)
             elif i in self._skip:
-                h = self._first_linear(layer, h, latent, enc)
+                h = self._first_linear(layer, h, latent, enc, group)
             else:
                 h = layer(h)
             if i < last:

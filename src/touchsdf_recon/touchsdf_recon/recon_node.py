@@ -28,13 +28,13 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA
 from std_srvs.srv import Trigger
-from touchsdf_msgs_py import arrays_to_mesh, pointcloud2_to_array, pose_to_matrix
+from touchsdf_msgs_py import arrays_to_mesh, matrix_to_pose, pointcloud2_to_array, pose_to_matrix
 from touchsdf_msgs_py import topics as contract
 from touchsdf_msgs_py.node_health import NodeHealth
 from touchsdf_msgs_py.node_main import spin_node
 from visualization_msgs.msg import Marker
 
-from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
+from touchsdf_msgs.msg import LocalSurface, ObjectInfo, PlacementEstimate, Reconstruction
 from touchsdf_msgs.srv import Reconstruct
 
 POINT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
@@ -94,8 +94,19 @@ class ReconNode(Node):
             description="durability of the local_surface subscription: transient_local (the "
             "contract; recovers patches published while this node was down) or volatile (to "
             "match a volatile publisher)", read_only=True))
+        self.declare_parameter("placement", "", ParameterDescriptor(
+            description="known: ObjectInfo's pose and scale are the truth; estimate: they are a "
+            "prior and the fit estimates position, yaw and size with the shape; '' = the "
+            "config's placement.mode (known)", read_only=True))
         path = self.get_parameter("config").value or None
         config = ReconConfig.from_yaml(path)
+        placement = self.get_parameter("placement").value
+        if placement:
+            if placement not in ("known", "estimate"):
+                raise ValueError(f"parameter placement must be 'known', 'estimate' or '', got "
+                                 f"{placement!r}")
+            config = dataclasses.replace(config, placement=dataclasses.replace(
+                config.placement, mode=placement))
         if self.get_parameter("model_dir").value:
             config = dataclasses.replace(config, model_dir=self.get_parameter("model_dir").value)
         live = self.get_parameter("live_resolution").value
@@ -125,6 +136,8 @@ class ReconNode(Node):
                                                         contract.RECONSTRUCTION_QOS)
         self.marker_pub = self.create_publisher(Marker, contract.MESH_MARKER,
                                                 contract.MESH_MARKER_QOS)
+        self.placement_pub = self.create_publisher(PlacementEstimate, contract.PLACEMENT,
+                                                   contract.PLACEMENT_QOS)
         inputs = MutuallyExclusiveCallbackGroup()
         self.create_subscription(
             LocalSurface, contract.LOCAL_SURFACE, self._on_patch, surface_qos,
@@ -142,7 +155,8 @@ class ReconNode(Node):
         self._worker.start()
         self.get_logger().info(
             f"model {config.resolved_model_dir()} (latent {self.recon.mean_latent.numel()}), "
-            f"live meshes at {config.live_meshing.resolution}^3, session store "
+            f"live meshes at {config.live_meshing.resolution}^3, placement "
+            f"{config.placement.mode}, session store "
             + (str(self.store.directory) if self.store else "off"))
 
     # ------------------------------------------------------------------------------ parameters
@@ -307,6 +321,7 @@ class ReconNode(Node):
         mesh = self.recon.mesh()
         msg = self._message(fit, mesh)
         self.reconstruction_pub.publish(msg)
+        self.placement_pub.publish(self._placement_message(fit, msg.header))
         if self.get_parameter("publish_marker").value:
             self.marker_pub.publish(self._marker(msg))
         self.health.count("fits")
@@ -334,10 +349,29 @@ class ReconNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         if not mesh.empty:
             msg.mesh = arrays_to_mesh(self.recon.to_world(mesh.vertices), mesh.faces)
-            if self.ground_truth is not None:
+            # the ground truth is in the true object frame; an estimated placement's mesh is not
+            if self.ground_truth is not None and not self.recon.estimating:
                 metrics = mesh_metrics(mesh.vertices, mesh.faces, *self.ground_truth)
                 msg.chamfer_distance = float(metrics["chamfer_distance"])
                 msg.fscore_1pct = float(metrics["fscore_1pct"])
+        return msg
+
+    def _placement_message(self, fit, header) -> PlacementEstimate:
+        """The placement the mesh was published with, and the hypotheses behind it."""
+        pose, scale = self.recon.placement()
+        msg = PlacementEstimate(header=header, object_id=self.object.object_id,
+                                mode=self.recon.config.placement.mode,
+                                num_touches=fit.num_touches, pose=matrix_to_pose(pose),
+                                scale=float(scale), told_pose=matrix_to_pose(self.recon.pose),
+                                told_scale=float(self.recon.scale))
+        if self.recon.hypotheses:
+            from touchsdf_recon.placement import yaw_spread_deg
+
+            hyps = self.recon.hypotheses
+            msg.hypothesis_yaw_deg = [float(math.degrees(h.yaw)) for h in hyps]
+            msg.hypothesis_scale = [float(math.exp(h.log_scale)) for h in hyps]
+            msg.hypothesis_loss = [float(h.loss) for h in hyps]
+            msg.yaw_spread_deg = float(yaw_spread_deg(hyps))
         return msg
 
     def _marker(self, msg: Reconstruction) -> Marker:

@@ -19,6 +19,13 @@ import torch
 from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
 from touchsdf_recon.latent_fit import FitConfig, FitResult, fit_latent
 from touchsdf_recon.meshing import MeshingConfig, MeshResult, mesh_decoder, transform_vertices
+from touchsdf_recon.placement import (
+    Hypothesis,
+    PlacementConfig,
+    PlacementFit,
+    fit_placement,
+    fresh_hypotheses,
+)
 
 MODEL_NAME = "deepsdf_cpu"
 
@@ -83,6 +90,8 @@ class ReconConfig:
     # mean code): the training codes that best explain the samples, each fitted from there with
     # the warm recipe; the lowest final loss wins. 0 = off (the shipped behaviour).
     training_code_starts: int = 0
+    # known: the told placement (ObjectInfo) is the truth; estimate: fitted with the shape
+    placement: PlacementConfig = field(default_factory=PlacementConfig)
     live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
     num_threads: int = 2
@@ -97,6 +106,7 @@ class ReconConfig:
         sections = {
             "patches": (PatchSampling, data.pop("patches", {})),
             "support": (SupportPrior, data.pop("support", {})),
+            "placement": (PlacementConfig, data.pop("placement", {})),
             "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
             "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
         }
@@ -151,6 +161,15 @@ class Reconstructor:
         self.patches: dict[int, Patch] = {}
         self.latent: torch.Tensor | None = None
         self.last_fit: Fit | None = None
+        # placement estimate (mode estimate): hypotheses of the last fit, best first, and the
+        # touch count of the last yaw search
+        self.hypotheses: list[Hypothesis] = []
+        self.searched_at = 0
+        self.last_placement_fit: PlacementFit | None = None
+
+    @property
+    def estimating(self) -> bool:
+        return self.config.placement.mode == "estimate"
 
     # ------------------------------------------------------------------------------ state
     def set_object(self, pose: np.ndarray, scale: float) -> None:
@@ -163,6 +182,23 @@ class Reconstructor:
     def reset(self) -> None:
         self.patches.clear()
         self.latent, self.last_fit = None, None
+        self.hypotheses, self.searched_at, self.last_placement_fit = [], 0, None
+
+    def up_normalised(self) -> np.ndarray:
+        """The table normal (world +z) in the told normalised frame."""
+        return self.pose[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+
+    def placement(self) -> tuple[np.ndarray, float]:
+        """(4x4 pose, scale m) of the object frame in the world: the told placement, or with
+        ``placement: estimate`` the best hypothesis of the last fit composed with it."""
+        if not (self.estimating and self.hypotheses):
+            return self.pose.copy(), self.scale
+        rel = self.hypotheses[0].matrix(self.up_normalised())  # object -> told frame
+        sigma = float(np.cbrt(np.linalg.det(rel[:3, :3])))
+        pose = np.eye(4)
+        pose[:3, :3] = self.pose[:3, :3] @ (rel[:3, :3] / sigma)
+        pose[:3, 3] = self.pose[:3, 3] + self.scale * self.pose[:3, :3] @ rel[:3, 3]
+        return pose, self.scale * sigma
 
     @property
     def touch_ids(self) -> list[int]:
@@ -207,15 +243,35 @@ class Reconstructor:
             raise ValueError(f"touch {patch.touch_id} is already in the session")
         self.patches[patch.touch_id] = patch
 
-    def support_samples(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower-bound samples of SupportPrior: (points (K, 3), lower bounds (K,)), normalised."""
+    def table_level(self) -> float:
+        """The table plane in the told normalised frame: up . p = level."""
+        return (self.config.support.table_z_m - self.pose[2, 3]) / self.scale
+
+    def contact_points(self) -> np.ndarray:
+        """Points just above the table (1 mm) over the told footprint, told normalised frame:
+        where an object standing there must touch it (``placement: estimate``)."""
+        up, level = self.up_normalised(), self.table_level()
+        a = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 0.0, 1.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(up, a)
+        cfg = self.config.placement
+        count = cfg.contact_samples
+        rng = np.random.default_rng(cfg.seed)
+        r = cfg.contact_radius * np.sqrt(rng.uniform(0, 1, count))
+        phi = rng.uniform(0, 2 * np.pi, count)
+        centre = (level + 0.001 / self.scale) * up
+        return centre + (r * np.cos(phi))[:, None] * a + (r * np.sin(phi))[:, None] * b
+
+    def support_samples(self, table: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Lower-bound samples of SupportPrior: (points (K, 3), lower bounds (K,)), normalised.
+        ``table`` overrides SupportPrior.table (an estimated placement always stands on it)."""
         cfg = self.config.support
         planes = []
-        up = self.pose[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # world +z in the normalised frame
-        level = (cfg.table_z_m - self.pose[2, 3]) / self.scale  # the table: up . p = level
-        if cfg.table:
+        up = self.up_normalised()
+        level = self.table_level()
+        if cfg.table if table is None else table:
             planes.append((-up, -level))  # below the table: (-up) . p > -level
-        if cfg.mirrored_top:
+        if cfg.mirrored_top and not self.estimating:  # needs the true bbox centre
             planes.append((up, -level))  # above the mirrored plane: up . p > -level
         if not planes or cfg.samples == 0:
             return np.zeros((0, 3), np.float32), np.zeros(0, np.float32)
@@ -252,11 +308,14 @@ class Reconstructor:
         if not self.patches:
             raise ValueError("no touches to fit")
         points, sdf = self.fit_samples()
-        free_p, free_d = self.support_samples()
+        on_table = self.estimating and self.config.placement.on_table
+        free_p, free_d = self.support_samples(table=True if on_table else None)
         bound = None  # lower-bound samples only when the support prior adds some
         if len(free_p):
             bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
             points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
+        if self.estimating:
+            return self._fit_placement(points, sdf, bound, warm_start)
         init = self.latent if (warm_start and self.latent is not None) else None
         result = fit_latent(self.decoder, points, sdf, self.fit_config,
                             mean_latent=self.mean_latent, init_latent=init, lower_bound=bound)
@@ -267,6 +326,27 @@ class Reconstructor:
                 result = other
         self.latent = result.latent
         self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
+        return self.last_fit
+
+    def _fit_placement(self, points: np.ndarray, sdf: np.ndarray, bound: np.ndarray | None,
+                       warm_start: bool) -> Fit:
+        """``placement: estimate``: the last fit's survivors (warm) and, when the touch count
+        has doubled since the last search, fresh yaw hypotheses from the mean code."""
+        cfg = self.config.placement
+        n = len(self.patches)
+        starts = list(self.hypotheses) if warm_start else []
+        if not starts or n >= 2 * self.searched_at:
+            starts += fresh_hypotheses(cfg, self.mean_latent)
+            self.searched_at = n
+        contact = self.contact_points() if cfg.on_table and cfg.contact_weight > 0 else None
+        pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
+                             self.fit_config, lower_bound=bound, contact_points=contact)
+        self.hypotheses, self.last_placement_fit = pfit.hypotheses, pfit
+        best = pfit.best
+        self.latent = best.latent
+        result = FitResult(latent=best.latent, loss=best.loss, iterations=pfit.iterations,
+                           time_s=pfit.time_s, converged=False)
+        self.last_fit = Fit(result, n, self.touch_ids, len(points))
         return self.last_fit
 
     def best_training_codes(self, points: np.ndarray, sdf: np.ndarray, k: int,
@@ -301,4 +381,8 @@ class Reconstructor:
         return mesh_decoder(self.decoder, self.latent, config)
 
     def to_world(self, vertices: np.ndarray) -> np.ndarray:
-        return transform_vertices(vertices, self.pose, self.scale) if len(vertices) else vertices
+        """Object-frame vertices (a mesh of the latent) in the world, at the placement in use."""
+        if not len(vertices):
+            return vertices
+        pose, scale = self.placement()
+        return transform_vertices(vertices, pose, scale)

@@ -7,9 +7,12 @@ num_touches > 0 it explores by itself at rate_hz until that many touches succeed
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from rcl_interfaces.msg import (
@@ -29,7 +32,10 @@ from touchsdf_msgs_py.node_main import spin_node
 from touchsdf_msgs.msg import ObjectInfo, TactileContact
 from touchsdf_msgs.srv import LoadObject, Touch
 from touchsdf_sim.objects import with_up_axis
+from touchsdf_sim.placement_prior import PlacementError, told_placement
 from touchsdf_sim.session import ARM_PRESETS, SCALE_RANGE_M, SimSession
+
+TABLE_Z_M = 0.0  # the scene's table plane (scene.py)
 
 
 def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
@@ -94,6 +100,16 @@ class SimNode(Node):
             "exploration starts once `tactile` has this many subscribers (late joiners of a "
             "volatile topic miss earlier touches)", lo=0, hi=100, integer=True))
         p("frame_id", "world", _descriptor("frame of every published pose", read_only=True))
+        p("placement", "known", _descriptor(
+            "what ObjectInfo says: known (the true placement and ground truth) or estimate "
+            "(only a prior with placement_error, no ground truth: recon must estimate; the "
+            "truth goes to truth_file alone)", read_only=True))
+        p("placement_error", "0.02,0.2,any,0", _descriptor(
+            "placement estimate: error of the published prior, POS_M,SCALE_FRAC,YAW_DEG,"
+            "TILT_DEG (YAW_DEG may be 'any'), drawn from `seed` per object", read_only=True))
+        p("truth_file", "", _descriptor(
+            "placement estimate: JSON file the true placement and ground-truth mesh are "
+            "written to for evaluation ('' = nowhere)", read_only=True))
         p("publish_image", True, _descriptor("also publish tactile/image for viewers"))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -101,6 +117,11 @@ class SimNode(Node):
         self.frame_id = g("frame_id").value
         self.health = NodeHealth(self, "touchsdf_sim")
         self.up_axis = _up_axis(g("up_axis").value)
+        self.placement_mode = g("placement").value
+        if self.placement_mode not in ("known", "estimate"):
+            raise ValueError(f"parameter placement must be 'known' or 'estimate', got "
+                             f"{self.placement_mode!r}")
+        self.placement_error = PlacementError.parse(g("placement_error").value)
         self.session = SimSession(
             with_up_axis(g("object").value, self.up_axis), seed=g("seed").value,
             arm=g("arm").value, accessible_only=g("accessible_only").value,
@@ -139,14 +160,35 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------------ publishing
-    def _publish_object(self) -> None:
+    def _object_info(self) -> ObjectInfo:
+        """ObjectInfo of the loaded object: the truth, or (placement estimate) a prior only."""
         placement = self.session.placement
+        pose, scale, uri = placement.pose, float(placement.scale), placement.mesh_path.as_uri()
+        if self.placement_mode == "estimate":
+            pose, scale = told_placement(pose, scale, self.placement_error,
+                                         self.get_parameter("seed").value, TABLE_Z_M)
+            uri = ""
+            self._write_truth()
         msg = ObjectInfo(object_id=placement.object_id, category=placement.category,
-                         scale=float(placement.scale), mesh_uri=placement.mesh_path.as_uri())
+                         scale=float(scale), mesh_uri=uri, pose=matrix_to_pose(pose))
         msg.header.frame_id = self.frame_id
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.pose = matrix_to_pose(placement.pose)
-        self.object_pub.publish(msg)
+        return msg
+
+    def _write_truth(self) -> None:
+        path = self.get_parameter("truth_file").value
+        if not path:
+            return
+        placement = self.session.placement
+        truth = {"object_id": placement.object_id, "pose": placement.pose.tolist(),
+                 "scale": float(placement.scale), "mesh_uri": placement.mesh_path.as_uri()}
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(f"{path}.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(truth, indent=1) + "\n")
+        tmp.replace(path)
+
+    def _publish_object(self) -> None:
+        self.object_pub.publish(self._object_info())
 
     def _publish_touch(self, result) -> TactileContact:
         stamp = self.get_clock().now().to_msg()
@@ -277,10 +319,7 @@ class SimNode(Node):
         self._publish_object()
         response.success = True
         response.message = f"loaded {placement.object_id}"
-        response.object = ObjectInfo(object_id=placement.object_id, category=placement.category,
-                                     scale=placement.scale, mesh_uri=placement.mesh_path.as_uri(),
-                                     pose=matrix_to_pose(placement.pose))
-        response.object.header.frame_id = self.frame_id
+        response.object = self._object_info()
         return response
 
 

@@ -1,0 +1,325 @@
+"""Placement from touch: fit the object's pose and size together with its latent code.
+
+recon is told only a prior placement (where the object stands, roughly how big it is); the fit
+estimates a similarity transform of the normalised frame relative to that prior,
+
+    p_prior = delta + sigma * R(yaw about up) R(tilt) * p_object,
+
+with the latent code, by minimising the same clamped L1 as the latent fit (targets scale by
+1/sigma). A bad start is the usual failure (a mug's handle on the wrong side stays there), so
+the first estimate starts several hypotheses with their yaws spread over the circle and keeps
+the best by successive halving: all hypotheses run side by side in one batched decoder pass,
+and at each rung the worse half (by windowed loss on the same point subsets) is dropped.
+Survivors of one fit are warm starts of the next, beside fresh hypotheses when a new search is
+due (the touch count has doubled since the last), so a warm start that went wrong early does
+not stay wrong. All in the prior's normalised frame (units: normalised, radians); rclpy-free.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from touchsdf_recon.latent_fit import FitConfig
+
+
+@dataclass(frozen=True)
+class PlacementConfig:
+    """How recon estimates the placement (config/recon.yaml `placement:`)."""
+
+    mode: str = "known"  # known: the told placement is the truth; estimate: fit it (below)
+    yaw_hypotheses: int = 8  # fresh hypotheses per search, yaws evenly spread over 360 deg
+    yaw_known: bool = False  # the told yaw is right: fresh hypotheses all start at yaw 0
+    # fresh hypotheses start at each of these sizes relative to the told one (times each yaw):
+    # a fit does not find a wrong size by itself (the latent bends the shape to fit instead)
+    scale_hypotheses: tuple[float, ...] = (0.85, 1.0, 1.18)
+    survivors: int = 2  # hypotheses carried to the next fit as warm starts
+    search_iterations: int = 300  # iterations of a search (all rungs of the halving)
+    refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
+    points_per_hypothesis: int = 384  # samples per hypothesis per iteration (shared subset)
+    lr_latent: float = 0.01  # Adam step sizes: latent code, fresh hypotheses
+    lr_latent_warm: float = 0.002  # ... latent code, warm-started hypotheses
+    lr_translation: float = 0.004  # normalised units per step
+    lr_rotation: float = 0.01  # radians per step (yaw and tilt)
+    lr_log_scale: float = 0.004  # log relative scale per step
+    max_translation: float = 0.4  # |delta| per axis (normalised units; 2 cm at 0.2 m = 0.1)
+    max_scale_change: float = 1.5  # sigma within [1/x, x] of the told size
+    # Tilt free as well (the object may lean, or the table normal is not world +z); off by
+    # default: with the told tilt right, leaving it free let a camera lean 11 deg
+    estimate_tilt: bool = False
+    max_tilt_deg: float = 20.0  # |tilt| per horizontal axis
+    # The object stands on the table (world z = support.table_z_m): free space below the plane
+    # bounds the size and height from below (touches from above never reach the bottom), and
+    # the object's lowest point rests on it (contact_weight * the smallest SDF just above it).
+    on_table: bool = True
+    contact_weight: float = 1.0
+    contact_radius: float = 0.6  # footprint searched for the contact (normalised units)
+    contact_samples: int = 96  # points of that footprint, 1 mm above the table
+    window: int = 20  # iterations per loss window (the halving's score)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("known", "estimate"):
+            raise ValueError(f"placement mode must be 'known' or 'estimate', got {self.mode!r}")
+        if self.yaw_hypotheses < 1 or self.survivors < 1:
+            raise ValueError("yaw_hypotheses and survivors must be >= 1")
+        if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
+            raise ValueError("search_iterations, refine_iterations and window must be >= 1")
+        if not self.scale_hypotheses or not all(
+                1 / self.max_scale_change <= x <= self.max_scale_change
+                for x in self.scale_hypotheses):
+            raise ValueError("scale_hypotheses must be a non-empty list within "
+                             "[1/max_scale_change, max_scale_change]")
+        if self.points_per_hypothesis < 16:
+            raise ValueError("points_per_hypothesis must be >= 16")
+        if not (self.max_translation > 0 and self.max_scale_change >= 1
+                and 0 <= self.max_tilt_deg <= 45):
+            raise ValueError("max_translation > 0, max_scale_change >= 1 and max_tilt_deg in "
+                             "[0, 45] required")
+        for name in ("lr_latent", "lr_latent_warm", "lr_translation", "lr_rotation",
+                     "lr_log_scale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+
+
+@dataclass
+class Hypothesis:
+    """One candidate: latent code and the placement relative to the prior (normalised frame)."""
+
+    latent: torch.Tensor  # (L,)
+    delta: np.ndarray = field(default_factory=lambda: np.zeros(3))  # translation
+    yaw: float = 0.0  # radians about the prior's up axis
+    tilt: np.ndarray = field(default_factory=lambda: np.zeros(2))  # radians about the 2 horizontals
+    log_scale: float = 0.0  # log sigma
+    loss: float = math.inf  # final objective on all samples
+    warm: bool = False  # started from an earlier fit
+
+    def matrix(self, up: np.ndarray) -> np.ndarray:
+        """4x4 similarity object frame -> prior normalised frame."""
+        t = torch.as_tensor
+        rot = _rotation(t(up, dtype=torch.float64), t([self.yaw], dtype=torch.float64),
+                        t(self.tilt[None], dtype=torch.float64))[0].numpy()
+        m = np.eye(4)
+        m[:3, :3] = math.exp(self.log_scale) * rot
+        m[:3, 3] = self.delta
+        return m
+
+
+@dataclass
+class PlacementFit:
+    """Outcome of one joint fit: hypotheses best first, and what it took."""
+
+    hypotheses: list[Hypothesis]
+    iterations: int
+    time_s: float
+    searched: bool  # fresh hypotheses took part
+
+    @property
+    def best(self) -> Hypothesis:
+        return self.hypotheses[0]
+
+
+def horizontal_axes(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors orthogonal to ``up`` and to each other (the tilt axes)."""
+    up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    seed = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    a = np.cross(up, seed)
+    a /= np.linalg.norm(a)
+    return a, np.cross(up, a)
+
+
+def _rodrigues(axis_angle: torch.Tensor) -> torch.Tensor:
+    """(K, 3) rotation vectors -> (K, 3, 3) matrices, differentiable at 0."""
+    theta = axis_angle.norm(dim=1, keepdim=True).clamp_min(1e-12)
+    k = axis_angle / theta
+    zero = torch.zeros_like(k[:, 0])
+    kx = torch.stack([torch.stack([zero, -k[:, 2], k[:, 1]], 1),
+                      torch.stack([k[:, 2], zero, -k[:, 0]], 1),
+                      torch.stack([-k[:, 1], k[:, 0], zero], 1)], 1)
+    s, c = torch.sin(theta)[:, :, None], torch.cos(theta)[:, :, None]
+    eye = torch.eye(3, dtype=axis_angle.dtype).expand_as(kx)
+    return eye + s * kx + (1 - c) * (kx @ kx)
+
+
+def _rotation(up: torch.Tensor, yaw: torch.Tensor, tilt: torch.Tensor) -> torch.Tensor:
+    """R = R(yaw about up) R(tilt0 a + tilt1 b), (K, 3, 3)."""
+    a, b = (torch.as_tensor(v, dtype=up.dtype) for v in horizontal_axes(up.numpy()))
+    r_yaw = _rodrigues(yaw[:, None] * up[None])
+    r_tilt = _rodrigues(tilt[:, :1] * a[None] + tilt[:, 1:] * b[None])
+    return r_yaw @ r_tilt
+
+
+def fresh_hypotheses(config: PlacementConfig, start_latent: torch.Tensor) -> list[Hypothesis]:
+    """The search's cold starts: the prior placement at evenly spread yaws (or the told yaw)."""
+    n = 1 if config.yaw_known else config.yaw_hypotheses
+    return [Hypothesis(start_latent.detach().float().clone(), yaw=2 * math.pi * i / n,
+                       log_scale=math.log(size))
+            for size in config.scale_hypotheses for i in range(n)]
+
+
+def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
+                  up: np.ndarray, starts: list[Hypothesis], config: PlacementConfig,
+                  fit_config: FitConfig, iterations: int | None = None,
+                  lower_bound: np.ndarray | None = None,
+                  contact_points: np.ndarray | None = None) -> PlacementFit:
+    """Jointly fit latent and placement of every start; successive halving down to
+    ``config.survivors``; returns them best first, each with its loss on all samples.
+
+    ``points`` (N, 3) and ``sdf`` (N,) are the fit samples in the prior's normalised frame;
+    ``up`` the table normal there. ``lower_bound`` (N,) bool marks samples whose target is only
+    a lower bound (free space below the table). ``contact_points`` (C, 3): points just above
+    the table where the object must rest (the smallest SDF among them is pulled to <= 0).
+    ``iterations``: total budget (default: search_iterations when a start is fresh, else
+    refine_iterations).
+    """
+    if not starts:
+        raise ValueError("fit_placement needs at least one starting hypothesis")
+    t0 = time.perf_counter()
+    searched = any(not h.warm for h in starts)
+    if iterations is None:
+        iterations = config.search_iterations if searched else config.refine_iterations
+    p_all = torch.as_tensor(np.asarray(points, dtype=np.float32))
+    s_all = torch.as_tensor(np.asarray(sdf, dtype=np.float32))
+    if p_all.dim() != 2 or p_all.shape[1] != 3 or s_all.shape != (len(p_all),) or not len(p_all):
+        raise ValueError(f"points (N, 3) and sdf (N,) with N >= 1 required, got "
+                         f"{tuple(p_all.shape)} and {tuple(s_all.shape)}")
+    b_all = (torch.zeros(len(p_all), dtype=torch.bool) if lower_bound is None
+             else torch.as_tensor(np.asarray(lower_bound, dtype=bool)))
+    if b_all.shape != (len(p_all),):
+        raise ValueError(f"lower_bound must have shape ({len(p_all)},), got {tuple(b_all.shape)}")
+    contact = (None if contact_points is None or not len(contact_points)
+               else torch.as_tensor(np.asarray(contact_points, dtype=np.float32)))
+    up_t = torch.as_tensor(np.asarray(up, dtype=np.float64) / np.linalg.norm(up))
+    rungs = max(1, math.ceil(math.log2(max(len(starts) / config.survivors, 1.0))) + 1)
+    per_rung = max(config.window, iterations // rungs)
+    max_tilt = math.radians(config.max_tilt_deg) if config.estimate_tilt else 0.0
+    log_range = math.log(config.max_scale_change)
+    clamp = fit_config.clamp
+
+    alive = list(starts)
+    latent = torch.stack([h.latent.float() for h in alive]).clone().requires_grad_(True)
+    delta = torch.as_tensor(np.stack([h.delta for h in alive]), dtype=torch.float32)
+    yaw = torch.as_tensor([h.yaw for h in alive], dtype=torch.float32)
+    tilt = torch.as_tensor(np.stack([h.tilt for h in alive]), dtype=torch.float32)
+    log_s = torch.as_tensor([h.log_scale for h in alive], dtype=torch.float32)
+    pose = [t.clone().requires_grad_(True) for t in (delta, yaw, tilt, log_s)]
+    warm = torch.as_tensor([h.warm for h in alive])
+    gen = torch.Generator().manual_seed(config.seed)
+    n = len(p_all)
+    m = min(config.points_per_hypothesis, n)
+    total = 0
+
+    def transformed(p: torch.Tensor, params) -> tuple[torch.Tensor, torch.Tensor]:
+        d, y, t, ls = params
+        rot = _rotation(up_t.float(), y, t if max_tilt > 0 else torch.zeros_like(t))
+        inv_s = torch.exp(-ls)
+        q = torch.einsum("kij,kmi->kmj", rot, p[None] - d[:, None, :]) * inv_s[:, None, None]
+        return q, inv_s
+
+    def told_sdf(p: torch.Tensor, params, lat: torch.Tensor) -> torch.Tensor:
+        """(K, M) SDF in the told frame's units (sigma * object-frame SDF): residuals measured
+        in the object frame would shrink as the object grows, a bias toward larger sizes."""
+        q, inv_s = transformed(p, params)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=fit_config.bf16):
+            pred = decoder(q, lat)
+        return pred.float() / inv_s[:, None]
+
+    def objective(p, s, b, params, lat, with_contact=True):
+        r = told_sdf(p, params, lat).clamp(-clamp, clamp) - s[None].clamp(-clamp, clamp)
+        err = torch.where(b[None], torch.relu(-r), r.abs()).mean(dim=1)
+        reg = fit_config.reg_weight * lat.float().pow(2).sum(dim=1)
+        if contact is not None and with_contact:
+            lowest = told_sdf(contact, params, lat).min(dim=1).values
+            err = err + config.contact_weight * torch.relu(lowest)
+        return err + reg
+
+    rung = 0
+    while True:
+        lr_lat = torch.where(warm, config.lr_latent_warm, config.lr_latent)
+        opt = torch.optim.Adam([
+            {"params": [latent], "lr": 1.0},  # per-hypothesis rate applied to the gradient
+            {"params": [pose[0]], "lr": config.lr_translation},
+            {"params": [pose[1], pose[2]], "lr": config.lr_rotation},
+            {"params": [pose[3]], "lr": config.lr_log_scale},
+        ])
+        scores = torch.zeros(len(alive))
+        steps = per_rung if rung < rungs - 1 else max(config.window, iterations - total)
+        for it in range(steps):
+            idx = torch.randint(0, n, (m,), generator=gen) if m < n else torch.arange(n)
+            loss_k = objective(p_all[idx], s_all[idx], b_all[idx], pose, latent)
+            opt.zero_grad(set_to_none=True)
+            loss_k.sum().backward()
+            _adam_step_scaled(opt, latent, lr_lat)
+            with torch.no_grad():
+                pose[0].clamp_(-config.max_translation, config.max_translation)
+                pose[2].clamp_(-max_tilt, max_tilt)
+                pose[3].clamp_(-log_range, log_range)
+            if it >= steps - config.window:
+                scores += loss_k.detach()
+        total += steps
+        rung += 1
+        keep_n = max(config.survivors, math.ceil(len(alive) / 2))
+        if rung >= rungs or len(alive) <= config.survivors:
+            break
+        order = torch.argsort(scores)[:keep_n]
+        alive = [alive[i] for i in order.tolist()]
+        warm = warm[order]
+        with torch.no_grad():
+            latent = latent[order].clone().requires_grad_(True)
+            pose = [t[order].clone().requires_grad_(True) for t in pose]
+
+    # final loss of every survivor on all samples (a fixed subset beyond full_pass_points)
+    with torch.no_grad():
+        if n > fit_config.full_pass_points:
+            keep = torch.randint(0, n, (fit_config.full_pass_points,), generator=gen)
+            p_eval, s_eval, b_eval = p_all[keep], s_all[keep], b_all[keep]
+        else:
+            p_eval, s_eval, b_eval = p_all, s_all, b_all
+        finals = torch.zeros(len(alive))
+        for chunk in torch.arange(len(p_eval)).split(16384):
+            finals += objective(p_eval[chunk], s_eval[chunk], b_eval[chunk], pose, latent,
+                                with_contact=False) * len(chunk)
+        finals = finals / len(p_eval)
+        if contact is not None:
+            lowest = told_sdf(contact, pose, latent).min(dim=1).values
+            finals += config.contact_weight * torch.relu(lowest)
+    out = []
+    for i in range(len(alive)):
+        out.append(Hypothesis(
+            latent=latent[i].detach().clone(), delta=pose[0][i].detach().double().numpy(),
+            yaw=float(pose[1][i].detach()) % (2 * math.pi), tilt=pose[2][i].detach().double().numpy(),
+            log_scale=float(pose[3][i].detach()), loss=float(finals[i]), warm=True))
+    out.sort(key=lambda h: h.loss)
+    if not all(math.isfinite(h.loss) for h in out):
+        raise ValueError("placement fit diverged (non-finite loss)")
+    return PlacementFit(out[: config.survivors], total, time.perf_counter() - t0, searched)
+
+
+def _adam_step_scaled(opt: torch.optim.Adam, latent: torch.Tensor, lr: torch.Tensor) -> None:
+    """One Adam step; the latent's step is multiplied per hypothesis by ``lr``.
+
+    Adam normalises the gradient, so scaling the gradient does not scale the step: instead the
+    latent group runs at lr 1 and its update is rescaled here, row by row.
+    """
+    before = latent.detach().clone()
+    opt.step()
+    with torch.no_grad():
+        latent.copy_(before + (latent - before) * lr[:, None])
+
+
+def yaw_spread_deg(hypotheses: list[Hypothesis], loss_ratio: float = 1.5) -> float:
+    """How unsure the yaw is: the largest yaw difference (deg, on the circle) between the best
+    hypothesis and any other whose loss is within ``loss_ratio`` of it; 0 when none is."""
+    best = hypotheses[0]
+    spread = 0.0
+    for h in hypotheses[1:]:
+        if h.loss <= loss_ratio * best.loss:
+            d = abs((h.yaw - best.yaw + math.pi) % (2 * math.pi) - math.pi)
+            spread = max(spread, math.degrees(d))
+    return spread
+
+

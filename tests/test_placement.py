@@ -1,0 +1,139 @@
+"""Placement from touch: the told-placement error model and the joint placement + latent fit."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from touchsdf_recon.placement import Hypothesis, PlacementConfig, yaw_spread_deg
+from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+from touchsdf_sim.objects import load_object
+from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
+from touchsdf_sim.scene import SceneConfig, placement_pose
+
+SCALE_M = 0.2
+
+
+def _placed(spec: str) -> tuple[object, np.ndarray]:
+    obj = load_object(spec)
+    config = dataclasses.replace(SceneConfig(), object_scale=SCALE_M)
+    return obj, placement_pose(obj.vertices, config)
+
+
+def _world_surface(obj, pose: np.ndarray, n: int, seed: int = 0):
+    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+    points, faces = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    world = SCALE_M * np.asarray(points) @ pose[:3, :3].T + pose[:3, 3]
+    return world, np.asarray(mesh.face_normals[faces]) @ pose[:3, :3].T
+
+
+# ------------------------------------------------------------------------- told placement
+def test_placement_error_parses_and_refuses_nonsense() -> None:
+    e = PlacementError.parse("0.02,0.2,any,10")
+    assert (e.position_m, e.scale_frac, e.yaw_deg, e.tilt_deg) == (0.02, 0.2, None, 10.0)
+    assert PlacementError.parse("none").is_zero and e.label() == "0.02,0.2,any,10"
+    for bad in ("0.02,0.2", "a,b,c,d", "0.01,1.5,0,0", "0.01,0.1,0,60", "-1,0,0,0"):
+        with pytest.raises(ValueError):
+            PlacementError.parse(bad)
+
+
+def test_told_placement_has_the_drawn_error_and_keeps_the_object_on_the_table() -> None:
+    obj, pose = _placed("mug:1003")
+    error = PlacementError(0.02, 0.2, 30.0, 0.0)
+    told, told_scale = told_placement(pose, SCALE_M, error, seed=3)
+    off = placement_error_of(told, told_scale, pose, SCALE_M)
+    assert abs(off["placement_scale_error_pct"]) == pytest.approx(20.0)
+    assert off["placement_yaw_error_deg"] == pytest.approx(30.0, abs=1e-6)
+    assert off["placement_tilt_error_deg"] == pytest.approx(0.0, abs=1e-6)
+    horizontal = np.linalg.norm(told[:2, 3] - pose[:2, 3])
+    assert horizontal == pytest.approx(0.02)
+    # the object's bottom at the told size and centre height stays on the table (z = 0)
+    told_bottom = (told_scale * obj.vertices @ told[:3, :3].T + told[:3, 3])[:, 2].min()
+    assert abs(told_bottom) < 1e-9, f"told placement floats or sinks: bottom at {told_bottom} m"
+    same, same_scale = told_placement(pose, SCALE_M, PlacementError(), seed=3)
+    assert np.array_equal(same, pose) and same_scale == SCALE_M
+    again = told_placement(pose, SCALE_M, error, seed=3)
+    assert np.array_equal(again[0], told), "the same seed must tell the same placement"
+
+
+def test_yaw_spread_counts_only_hypotheses_nearly_as_good_as_the_best() -> None:
+    z = torch.zeros(4)
+    hyps = [Hypothesis(z, yaw=0.0, loss=1.0), Hypothesis(z, yaw=math.radians(350), loss=1.2),
+            Hypothesis(z, yaw=math.pi, loss=5.0)]
+    assert yaw_spread_deg(hyps) == pytest.approx(10.0)
+    assert yaw_spread_deg(hyps[:1]) == 0.0
+
+
+def test_placement_config_refuses_nonsense() -> None:
+    for bad in ({"mode": "guess"}, {"yaw_hypotheses": 0}, {"scale_hypotheses": ()},
+                {"scale_hypotheses": (3.0,)}, {"max_tilt_deg": 90.0}, {"lr_rotation": 0.0}):
+        with pytest.raises(ValueError):
+            PlacementConfig(**bad)
+
+
+# ------------------------------------------------------------------------- the joint fit
+@pytest.fixture(scope="module")
+def estimating_recon() -> Reconstructor:
+    torch.set_num_threads(1)
+    config = ReconConfig.from_yaml()
+    config = dataclasses.replace(config, num_threads=1, placement=dataclasses.replace(
+        config.placement, mode="estimate"))
+    return Reconstructor(config)
+
+
+def test_the_placement_in_use_is_the_told_one_composed_with_the_best_hypothesis(
+        estimating_recon) -> None:
+    recon = estimating_recon
+    _, pose = _placed("mug:0")
+    recon.set_object(pose, SCALE_M)
+    assert np.array_equal(recon.placement()[0], pose), "before a fit: the told placement"
+    recon.hypotheses = [Hypothesis(recon.mean_latent, delta=np.array([0.1, -0.05, 0.02]),
+                                   yaw=0.3, log_scale=math.log(1.1))]
+    est_pose, est_scale = recon.placement()
+    v = np.random.default_rng(0).uniform(-0.5, 0.5, (50, 3))
+    rel = recon.hypotheses[0].matrix(recon.up_normalised())
+    via_told = (SCALE_M * (v @ rel[:3, :3].T + rel[:3, 3])) @ pose[:3, :3].T + pose[:3, 3]
+    assert est_scale == pytest.approx(1.1 * SCALE_M)
+    assert np.allclose(recon.to_world(v), via_told, atol=1e-9)
+    assert np.allclose(est_pose[:3, :3] @ est_pose[:3, :3].T, np.eye(3), atol=1e-9)
+
+
+def test_a_wrong_yaw_size_and_position_are_found_from_touches_of_a_known_shape(
+        estimating_recon) -> None:
+    """Whole-surface points of a training mug, told 2 cm off, 10 % too large and turned 90
+    degrees: the search finds the handle's side, the size and the centre."""
+    recon = estimating_recon
+    obj, pose = _placed("mug:0")
+    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.02, 0.1, 90.0, 0.0), 1)
+    before = placement_error_of(told, told_scale, pose, SCALE_M)
+    assert before["placement_yaw_error_deg"] == pytest.approx(90.0)
+    recon.set_object(told, told_scale)
+    points, normals = _world_surface(obj, pose, 3000)
+    recon.add_patch(0, points, normals)
+    fit = recon.fit()
+    after = placement_error_of(*recon.placement(), pose, SCALE_M)
+    assert fit.result.iterations > 0 and len(recon.hypotheses) == recon.config.placement.survivors
+    assert after["placement_yaw_error_deg"] < 10.0, f"yaw not found: {after}"
+    assert abs(after["placement_scale_error_pct"]) < 5.0, f"size not found: {after}"
+    assert after["placement_position_error_mm"] < 6.0, f"centre not found: {after}"
+    # the mesh in the world, seen from the true frame, is the mug
+    from touchsdf_recon.metrics import mesh_metrics
+
+    mesh = recon.mesh(resolution=64)
+    true_frame = (recon.to_world(mesh.vertices) - pose[:3, 3]) @ pose[:3, :3] / SCALE_M
+    m = mesh_metrics(true_frame, mesh.faces, obj.vertices, obj.faces, 0)
+    assert m["fscore_1pct"] > 0.6, f"F@1% {m['fscore_1pct']:.3f} in the true frame"
+
+
+def test_known_placement_ignores_the_hypotheses() -> None:
+    config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
+    assert config.placement.mode == "known", "the shipped config keeps the told placement"
+    recon = Reconstructor(config)
+    _, pose = _placed("mug:0")
+    recon.set_object(pose, SCALE_M)
+    recon.hypotheses = [Hypothesis(recon.mean_latent, yaw=1.0)]
+    assert np.array_equal(recon.placement()[0], pose)
