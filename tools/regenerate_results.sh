@@ -62,4 +62,25 @@ timed latent_projection latent_projection --output docs/figures/latent_projectio
 timed pose evaluate --instances 1000-1004 --touches 20 --rotations none x:5 x:10 y:5 y:10 z:5 z:10 \
   --workers 2 --output runs/eval_pose
 keep runs/eval_pose/results.csv docs/results/pose_sensitivity_unseen.csv
+# Placement from touch (issue #13): what recon is told vs what it estimates, 20 touches, 12 unseen
+# procedural + 10 real test objects; tools/placement_table.py makes results.md's table.
+PLACED="--instances 1000-1001 --real test --touches 20 --seeds 0 --workers 2"
+timed placement_known evaluate $PLACED --output runs/placement/known
+keep runs/placement/known/results.csv docs/results/placement_known.csv
+timed placement_known_2cm20any evaluate $PLACED --placement-error 0.02,0.2,any,0 \
+  --output runs/placement/known_2cm20any
+keep runs/placement/known_2cm20any/results.csv docs/results/placement_known_2cm20any.csv
+timed placement_estimate_1cm10 evaluate $PLACED --placement estimate \
+  --placement-error 0.01,0.1,0,0 --output runs/placement/est_1cm10
+keep runs/placement/est_1cm10/results.csv docs/results/placement_estimate_1cm10.csv
+timed placement_estimate_2cm20any evaluate $PLACED --placement estimate \
+  --placement-error 0.02,0.2,any,0 --output runs/placement/est_2cm20any
+keep runs/placement/est_2cm20any/results.csv docs/results/placement_estimate_2cm20any.csv
+timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
+  --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
+keep runs/placement/est_2cm20any_tilt10/results.csv \
+  docs/results/placement_estimate_2cm20any_tilt10.csv
+timed placement_pose evaluate --instances 1000-1001 --touches 20 --placement estimate \
+  --estimate-tilt --rotations none x:10 y:10 z:10 --workers 2 --output runs/placement/pose_estimate
+keep runs/placement/pose_estimate/results.csv docs/results/pose_sensitivity_estimate.csv
 echo "== done"; cat "$TIMES"

@@ -25,6 +25,7 @@ from touchsdf_recon.placement import (
     PlacementFit,
     fit_placement,
     fresh_hypotheses,
+    horizontal_axes,
 )
 
 MODEL_NAME = "deepsdf_cpu"
@@ -251,9 +252,7 @@ class Reconstructor:
         """Points just above the table (1 mm) over the told footprint, told normalised frame:
         where an object standing there must touch it (``placement: estimate``)."""
         up, level = self.up_normalised(), self.table_level()
-        a = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 0.0, 1.0])
-        a /= np.linalg.norm(a)
-        b = np.cross(up, a)
+        a, b = horizontal_axes(up)
         cfg = self.config.placement
         count = cfg.contact_samples
         rng = np.random.default_rng(cfg.seed)
@@ -331,7 +330,9 @@ class Reconstructor:
     def _fit_placement(self, points: np.ndarray, sdf: np.ndarray, bound: np.ndarray | None,
                        warm_start: bool) -> Fit:
         """``placement: estimate``: the last fit's survivors (warm) and, when the touch count
-        has doubled since the last search, fresh yaw hypotheses from the mean code."""
+        has doubled since the last search, fresh yaw x size hypotheses from the mean code.
+        (training_code_starts and the support prior's mirrored top apply to known placements
+        only: the first has no placement of its own, the second needs the true box centre.)"""
         cfg = self.config.placement
         n = len(self.patches)
         starts = list(self.hypotheses) if warm_start else []

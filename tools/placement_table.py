@@ -1,0 +1,77 @@
+#!/usr/bin/env python3
+"""Markdown table of docs/results.md's "Placement from touch" section, from docs/results/.
+
+    python tools/placement_table.py        # prints the table (paste into results.md)
+
+Reads placement_<condition>.csv (evaluate --placement ... --placement-error ..., 20 touches,
+12 unseen procedural + 10 real test objects; commands in tools/regenerate_results.sh) and gives,
+per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to the known
+placement, and the placement error after the fit: centre offset (mm), |size error| (%), and the
+yaw error (deg) of the objects whose yaw is visible (mugs, cameras; a bowl looks the same
+turned). Objects a run failed on are counted in neither row of a pair.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results"
+CONDITIONS = {  # CSV stem -> label (the first is the reference of the ratio)
+    "placement_known": "known (the truth)",
+    "placement_known_2cm20any": "known, told 2 cm / 20 % / any yaw off",
+    "placement_estimate_1cm10": "estimate, told 1 cm / 10 % / 0 deg off",
+    "placement_estimate_2cm20any": "estimate, told 2 cm / 20 % / any yaw off",
+    "placement_estimate_2cm20any_tilt10": "estimate (+ tilt), told 2 cm / 20 % / any yaw / 10 deg",
+}
+SPLITS = {"unseen": "unseen procedural", "real-test": "real test"}
+YAW_VISIBLE = ("mug", "camera")
+
+
+def _rows(stem: str) -> list[dict]:
+    path = RESULTS / f"{stem}.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} missing (run tools/regenerate_results.sh ONLY=placement)")
+    with open(path) as fh:
+        return [r for r in csv.DictReader(fh) if int(r["touches"]) == 20]
+
+
+def _mean(values) -> float:
+    values = [v for v in values if math.isfinite(v)]
+    return float(np.mean(values)) if values else math.nan
+
+
+def main() -> int:
+    try:
+        data = {stem: _rows(stem) for stem in CONDITIONS}
+    except FileNotFoundError as err:
+        print(f"placement_table: error: {err}", file=sys.stderr)
+        return 1
+    reference = next(iter(CONDITIONS))
+    print("| placement | objects | n | CD30k | F@1% | CD30k / known | centre (mm) | "
+          "size (%) | yaw (deg, mugs + cameras) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for split, split_label in SPLITS.items():
+        ref = {r["object"]: r for r in data[reference] if r["split"] == split}
+        for stem, label in CONDITIONS.items():
+            rows = [r for r in data[stem] if r["split"] == split and r["object"] in ref]
+            if not rows:
+                continue
+            f = lambda key, rs=rows: [float(r[key]) for r in rs]  # noqa: E731
+            cd, ref_cd = _mean(f("chamfer_distance_30k")), _mean(
+                [float(ref[r["object"]]["chamfer_distance_30k"]) for r in rows])
+            yaw = [float(r["placement_yaw_error_deg"]) for r in rows
+                   if r["category"] in YAW_VISIBLE]
+            print(f"| {label} | {split_label} | {len(rows)} | {cd:.5f} | "
+                  f"{_mean(f('fscore_1pct')):.3f} | {cd / ref_cd:.1f}x | "
+                  f"{_mean(f('placement_position_error_mm')):.1f} | "
+                  f"{_mean(np.abs(f('placement_scale_error_pct'))):.1f} | {_mean(yaw):.0f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
