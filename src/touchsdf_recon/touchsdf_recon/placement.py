@@ -7,9 +7,10 @@ estimates a similarity transform of the normalised frame relative to that prior,
 
 with the latent code, by minimising the same clamped L1 as the latent fit (targets scale by
 1/sigma). A bad start is the usual failure (a mug's handle on the wrong side stays there), so
-the first estimate starts several hypotheses with their yaws spread over the circle and keeps
-the best by successive halving: all hypotheses run side by side in one batched decoder pass,
-and at each rung the worse half (by windowed loss on the same point subsets) is dropped.
+a search starts several hypotheses, their yaws spread over the circle times a few sizes, and
+keeps the best by successive halving: all hypotheses run side by side in one batched decoder
+pass, and at each rung (Adam restarted) the worse half by windowed loss on the same point
+subsets is dropped.
 Survivors of one fit are warm starts of the next, beside fresh hypotheses when a new search is
 due (the touch count has doubled since the last), so a warm start that went wrong early does
 not stay wrong. All in the prior's normalised frame (units: normalised, radians); rclpy-free.
@@ -241,7 +242,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     while True:
         lr_lat = torch.where(warm, config.lr_latent_warm, config.lr_latent)
         opt = torch.optim.Adam([
-            {"params": [latent], "lr": 1.0},  # per-hypothesis rate applied to the gradient
+            {"params": [latent], "lr": 1.0},  # step rescaled per hypothesis (warm or fresh)
             {"params": [pose[0]], "lr": config.lr_translation},
             {"params": [pose[1], pose[2]], "lr": config.lr_rotation},
             {"params": [pose[3]], "lr": config.lr_log_scale},
