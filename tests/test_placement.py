@@ -36,6 +36,7 @@ def test_placement_error_parses_and_refuses_nonsense() -> None:
     e = PlacementError.parse("0.02,0.2,any,10")
     assert (e.position_m, e.scale_frac, e.yaw_deg, e.tilt_deg) == (0.02, 0.2, None, 10.0)
     assert PlacementError.parse("none").is_zero and e.label() == "0.02,0.2,any,10"
+    assert PlacementError().label() == "none", "no error reads back as none"
     for bad in ("0.02,0.2", "a,b,c,d", "0.01,1.5,0,0", "0.01,0.1,0,60", "-1,0,0,0"):
         with pytest.raises(ValueError):
             PlacementError.parse(bad)

@@ -462,10 +462,10 @@ def main(argv: list[str] | None = None) -> int:
                for r in group):
             summary += ["", f"Placement error after the fit{pose} (told: "
                         f"{group[0].get('placement_error')}, placement "
-                        f"{group[0].get('placement')}), mean:", "",
-                        summarise(group, "placement_position_error_mm"), "",
-                        summarise(group, "placement_scale_error_pct"), "",
-                        summarise(group, "placement_yaw_error_deg")]
+                        f"{group[0].get('placement')}), mean (size: signed):", "",
+                        "Centre (mm):", "", summarise(group, "placement_position_error_mm"), "",
+                        "Size (%):", "", summarise(group, "placement_scale_error_pct"), "",
+                        "Yaw (deg):", "", summarise(group, "placement_yaw_error_deg")]
     ref_touches = 20 if 20 in args.touches else max(args.touches)
     canonical_rows = by_rotation.get(("none", 0.0)) or rows
     table = baseline_table(canonical_rows, ref_touches)

@@ -59,6 +59,9 @@ class PlacementError:
         return PlacementError(pos, scale, yaw, tilt)
 
     def label(self) -> str:
+        """The text parse() reads back ('none' for no error)."""
+        if self.is_zero:
+            return "none"
         yaw = "any" if self.yaw_deg is None else f"{self.yaw_deg:g}"
         return f"{self.position_m:g},{self.scale_frac:g},{yaw},{self.tilt_deg:g}"
 
