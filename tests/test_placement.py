@@ -138,3 +138,13 @@ def test_known_placement_ignores_the_hypotheses() -> None:
     recon.set_object(pose, SCALE_M)
     recon.hypotheses = [Hypothesis(recon.mean_latent, yaw=1.0)]
     assert np.array_equal(recon.placement()[0], pose)
+
+
+def test_the_clis_refuse_a_bad_placement_error_with_one_line(capsys) -> None:
+    from touchsdf_bringup import evaluate, reconstruct_object
+
+    for main, extra in ((reconstruct_object.main, ["--object", "mug:1003", "--output", "/tmp/x"]),
+                        (evaluate.main, ["--output", "/tmp/x"])):
+        assert main([*extra, "--placement-error", "0.02,0.2"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "POS_M,SCALE_FRAC,YAW_DEG,TILT_DEG" in err[0], err
