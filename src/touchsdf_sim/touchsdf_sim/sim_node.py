@@ -7,9 +7,7 @@ num_touches > 0 it explores by itself at rate_hz until that many touches succeed
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -34,6 +32,7 @@ from touchsdf_msgs.srv import LoadObject, Touch
 from touchsdf_sim.objects import with_up_axis
 from touchsdf_sim.placement_prior import PlacementError, told_placement
 from touchsdf_sim.session import ARM_PRESETS, SCALE_RANGE_M, SimSession
+from touchsdf_sim.touch_dataset import write_json
 
 TABLE_Z_M = 0.0  # the scene's table plane (scene.py)
 
@@ -183,9 +182,7 @@ class SimNode(Node):
         truth = {"object_id": placement.object_id, "pose": placement.pose.tolist(),
                  "scale": float(placement.scale), "mesh_uri": placement.mesh_path.as_uri()}
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(f"{path}.tmp{os.getpid()}")
-        tmp.write_text(json.dumps(truth, indent=1) + "\n")
-        tmp.replace(path)
+        write_json(Path(path), truth)
 
     def _publish_object(self) -> None:
         self.object_pub.publish(self._object_info())
