@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from touchsdf_msgs_py.node_main import interruptible
 from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
+from touchsdf_sim.placement_prior import PlacementError
 
 from touchsdf_bringup.reconstruct_object import add_placement_options
 
@@ -120,7 +121,6 @@ def _one_run(job: dict) -> dict:
 
     torch.set_num_threads(job["threads"])
     from touchsdf_recon.reconstructor import ReconConfig
-    from touchsdf_sim.placement_prior import PlacementError
 
     from touchsdf_bringup.reconstruct_object import _jsonable, run
 
@@ -360,8 +360,6 @@ def main(argv: list[str] | None = None) -> int:
     add_object_options(parser)
     args = parser.parse_args(argv)
     try:
-        from touchsdf_sim.placement_prior import PlacementError
-
         from touchsdf_bringup.reconstruct_object import parse_rotation
 
         placement_error = PlacementError.parse(args.placement_error).label()
@@ -458,7 +456,8 @@ def main(argv: list[str] | None = None) -> int:
                     summarise(group, "chamfer_distance_10k"), "",
                     f"Chamfer distance with 2048 samples (TouchSDF's tables){pose}:", "",
                     summarise(group, "chamfer_distance"), "", floor_line(group)]
-        if any(r.get("placement") == "estimate" or r.get("placement_error", "none") != "none"
+        if any(r.get("placement") == "estimate"
+               or not PlacementError.parse(r.get("placement_error") or "none").is_zero
                for r in group):
             summary += ["", f"Placement error after the fit{pose} (told: "
                         f"{group[0].get('placement_error')}, placement "
