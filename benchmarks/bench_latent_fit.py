@@ -33,7 +33,7 @@ import torch  # noqa: E402
 from touchsdf_recon.config_io import dataclass_from_dict  # noqa: E402
 from touchsdf_recon.decoder import freeze_for_inference  # noqa: E402
 from touchsdf_recon.latent_fit import FitConfig, fit_latent  # noqa: E402
-from touchsdf_recon.meshing import MeshingConfig, mesh_decoder  # noqa: E402
+from touchsdf_recon.meshing import MeshingConfig, mesh_decoder, normalised_vertices  # noqa: E402
 from touchsdf_recon.metrics import mesh_metrics  # noqa: E402
 from touchsdf_recon.model_io import load_decoder, load_latents  # noqa: E402
 
@@ -148,7 +148,7 @@ def bench_placement(args, obj, touches) -> None:
                 full = recon.fit(warm_start=False)
         more = recon.fit()
         mesh = recon.mesh(resolution=128)
-        true_frame = (recon.to_world(mesh.vertices) - pose[:3, 3]) @ pose[:3, :3] / scale
+        true_frame = normalised_vertices(recon.to_world(mesh.vertices), pose, scale)
         m = mesh_metrics(true_frame, mesh.faces, obj.vertices, obj.faces)
         times[mode] = full.result.time_s
         told_label = "true placement" if mode == "known" else f"told {error.label()}"

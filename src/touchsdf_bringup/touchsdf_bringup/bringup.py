@@ -167,7 +167,7 @@ class SessionProbe:
 def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float) -> dict:
     """mesh.ply, pictures and metrics.json from what the session produced."""
     from touchsdf_msgs_py import mesh_to_arrays, pointcloud2_to_array, pose_to_matrix
-    from touchsdf_recon.meshing import write_mesh
+    from touchsdf_recon.meshing import normalised_vertices, write_mesh
     from touchsdf_recon.recon_node import load_ground_truth
 
     from touchsdf_bringup.figures import cd_curve_figure, reconstruction_figure
@@ -196,7 +196,7 @@ def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float)
                 "yaw_spread_deg": estimate.yaw_spread_deg}
 
     def normalised(points):
-        return (np.asarray(points, np.float64) - pose[:3, 3]) @ pose[:3, :3] / scale
+        return normalised_vertices(points, pose, scale)
 
     with probe.lock:
         recons = sorted(probe.reconstructions, key=lambda r: r.num_touches)

@@ -89,6 +89,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     """
     from touchsdf_perception.perception_node import shipped_model_dir
     from touchsdf_perception.predictor import PatchPredictor
+    from touchsdf_recon.meshing import normalised_vertices, transform_vertices
     from touchsdf_recon.metrics import mesh_metrics
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.objects import load_object, rotate_object
@@ -124,13 +125,11 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
 
     def in_true_frame(vertices: np.ndarray) -> np.ndarray:
         """Object-frame vertices placed with recon's placement, in the true normalised frame."""
-        world = recon.to_world(vertices)
-        return (world - truth_pose[:3, 3]) @ truth_pose[:3, :3] / truth_scale if len(
-            world) else world
+        return normalised_vertices(recon.to_world(vertices), truth_pose, truth_scale)
 
     def told_in_true_frame(points: np.ndarray) -> np.ndarray:
-        world = points * told_scale @ told_pose[:3, :3].T + told_pose[:3, 3]
-        return (world - truth_pose[:3, 3]) @ truth_pose[:3, :3] / truth_scale
+        return normalised_vertices(transform_vertices(points, told_pose, told_scale),
+                                   truth_pose, truth_scale)
 
     def placement_metrics() -> dict:
         return placement_error_of(*recon.placement(), truth_pose, truth_scale)

@@ -319,6 +319,14 @@ def transform_vertices(vertices: np.ndarray, pose_4x4: np.ndarray, scale: float)
     return (scale * v) @ pose[:3, :3].T + pose[:3, 3]
 
 
+def normalised_vertices(points: np.ndarray, pose_4x4: np.ndarray, scale: float) -> np.ndarray:
+    """The inverse of :func:`transform_vertices`: world points (m) in the normalised frame."""
+    pose = np.asarray(pose_4x4, dtype=np.float64)
+    if not scale > 0:
+        raise ValueError(f"scale must be > 0, got {scale}")
+    return (np.asarray(points, dtype=np.float64) - pose[:3, 3]) @ pose[:3, :3] / scale
+
+
 def _check_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)

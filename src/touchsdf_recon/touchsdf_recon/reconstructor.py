@@ -18,7 +18,13 @@ import torch
 
 from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
 from touchsdf_recon.latent_fit import FitConfig, FitResult, fit_latent
-from touchsdf_recon.meshing import MeshingConfig, MeshResult, mesh_decoder, transform_vertices
+from touchsdf_recon.meshing import (
+    MeshingConfig,
+    MeshResult,
+    mesh_decoder,
+    normalised_vertices,
+    transform_vertices,
+)
 from touchsdf_recon.placement import (
     Hypothesis,
     PlacementConfig,
@@ -194,8 +200,9 @@ class Reconstructor:
         ``placement: estimate`` the best hypothesis of the last fit composed with it."""
         if not (self.estimating and self.hypotheses):
             return self.pose.copy(), self.scale
-        rel = self.hypotheses[0].matrix(self.up_normalised())  # object -> told frame
-        sigma = float(np.cbrt(np.linalg.det(rel[:3, :3])))
+        best = self.hypotheses[0]
+        rel = best.matrix(self.up_normalised())  # object -> told frame
+        sigma = float(np.exp(best.log_scale))
         pose = np.eye(4)
         pose[:3, :3] = self.pose[:3, :3] @ (rel[:3, :3] / sigma)
         pose[:3, 3] = self.pose[:3, 3] + self.scale * self.pose[:3, :3] @ rel[:3, 3]
@@ -206,8 +213,7 @@ class Reconstructor:
         return sorted(self.patches)
 
     def to_normalised(self, points_world: np.ndarray) -> np.ndarray:
-        R, t = self.pose[:3, :3], self.pose[:3, 3]
-        return (np.asarray(points_world, dtype=np.float64) - t) @ R / self.scale
+        return normalised_vertices(points_world, self.pose, self.scale)
 
     def add_patch(self, touch_id: int, points_world: np.ndarray, normals_world: np.ndarray,
                   sdf_world: np.ndarray | None = None) -> int:
