@@ -10,6 +10,9 @@ Placement (issue #13): the same touches placed in the world and fitted by the re
 core twice, side by side: told the true placement (known), and told one off by --placement-error
 (default 2 cm, 20 %, any yaw) with placement: estimate; then one more touch with each (a warm
 update). Goal: the estimate fit at most 2x the known one; CD30k / F@1% scored in the true frame.
+Active touch (issue #14): after the known-placement fit of the same touches, the decision of
+where to touch next (shape uncertainty + candidate scoring, Reconstructor.suggest_touches),
+timed beside the fit it follows. Goal: at most 1 s on 2 cores.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
 """
 
@@ -120,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
           f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
     bench_placement(args, obj, touches)
+    bench_decision(args, touches)
     return 0
 
 
@@ -157,6 +161,44 @@ def bench_placement(args, obj, touches) -> None:
               f"{m['chamfer_distance_30k']:.5f}, F@1% {m['fscore_1pct']:.3f}", flush=True)
     print(f"goal: estimate full fit {times['estimate']:.2f} s vs known {times['known']:.2f} s = "
           f"{times['estimate'] / times['known']:.1f}x (<= 2x)")
+
+
+def bench_decision(args, touches, repeats: int = 5) -> None:
+    """Where to touch next (active touch), timed beside the warm fit it follows."""
+    import time
+
+    from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+    from touchsdf_sim.objects import load_object
+    from touchsdf_sim.scene import SceneConfig, placement_pose
+
+    obj = load_object(args.object)
+    scale = 0.2
+    pose = placement_pose(obj.vertices, replace(SceneConfig(), object_scale=scale))
+    base = ReconConfig.from_yaml()
+    recon = Reconstructor(replace(base, num_threads=args.threads, model_dir=args.model,
+                                  patches=replace(base.patches, offsets=())))
+    recon.set_object(pose, scale)
+    for i, (p, d) in enumerate(touches[: args.touches]):
+        world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
+        recon.add_patch(i, world, np.zeros_like(world), scale * d.astype(np.float64))
+    recon.fit(warm_start=False)
+    p, d = touches[args.touches]
+    world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
+    recon.add_patch(args.touches, world, np.zeros_like(world), scale * d.astype(np.float64))
+    warm = recon.fit()
+    recon.suggest_touches(16)  # warm-up (the prior precision is computed once per model)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        suggestion = recon.suggest_touches(16)
+        times.append(time.perf_counter() - t0)
+    decision = float(np.median(times))
+    print(f"{'next touch (active), known':>34}: {decision:6.2f} s decision (median of {repeats}:"
+          f" {', '.join(f'{t:.2f}' for t in times)}), {len(suggestion.points)} candidates, best "
+          f"{suggestion.scores[0]:.1f} nats; the +1 touch fit before it {warm.result.time_s:.2f} s",
+          flush=True)
+    print(f"goal: decision {decision:.2f} s (<= 1 s) = {decision / warm.result.time_s:.2f}x the "
+          "+1 touch fit")
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ tm = pytest.importorskip("touchsdf_msgs_py", reason="needs the colcon install (s
 from sensor_msgs.msg import Image, PointCloud2, PointField  # noqa: E402
 
 from touchsdf_msgs.msg import LocalSurface, ObjectInfo, TactileContact  # noqa: E402
-from touchsdf_msgs.srv import LoadObject, Touch  # noqa: E402
+from touchsdf_msgs.srv import LoadObject, SuggestTouch, Touch  # noqa: E402
 
 NAN, INF = math.nan, math.inf
 CAUSE = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -720,7 +720,99 @@ def test_recon_still_reconstructs_from_good_patches_after_the_fuzzing(recon, mes
     assert len(msg.mesh.triangles) > 0 and math.isfinite(msg.chamfer_distance)
 
 
+@settings(max_examples=40, **FUZZ)
+@given(max_candidates=st.integers(0, 2**32 - 1), min_touches=st.integers(0, 2**32 - 1))
+def test_recon_answers_every_suggest_touch_request(recon, mesh_files, max_candidates,
+                                                   min_touches):
+    """Whatever is asked, recon answers at once: candidates from its last fit, or why not."""
+    node = recon
+    if node.suggestion is None:  # the fit of the test above, or a fresh one
+        ensure_object(node, good_object_info(mesh_files["good"].as_uri(), object_id="fuzz:final"))
+        for _ in range(2):
+            node._on_patch(good_patch(next(_fresh_ids), object_id="fuzz:final"))
+        absorb(node)
+        node._fit_and_publish()
+    assert node.suggestion is not None, node.health.last_error
+    request = SuggestTouch.Request(max_candidates=max_candidates, min_touches=min_touches)
+    response = node._on_suggest_touch(request, SuggestTouch.Response())
+    have = node.suggestion.num_touches
+    if min_touches > have:
+        assert not response.success and "ask again" in response.message
+        return
+    assert response.success, response.message
+    n = len(response.points)
+    assert 1 <= n <= (max_candidates or node.get_parameter("suggestions").value)
+    assert len(response.normals) == len(response.scores) == len(response.surface_std) == n
+    assert response.num_touches == have and response.header.frame_id == node.frame_id
+    assert all(math.isfinite(v) for v in response.scores)
+
+
 # ------------------------------------------------------------------------------------ sim
+@st.composite
+def suggestions(draw) -> Case:
+    """SuggestTouch answers as a (possibly broken) recon peer might send them."""
+    faults = broken(draw, ("point", "normal", "lengths", "std"))
+    n = draw(st.integers(1, 4))
+    near = st.tuples(st.floats(0.3, 0.5), st.floats(-0.1, 0.1), st.floats(0.02, 0.2))
+    points = [draw(st.tuples(*[finite_or_special()] * 3)) if "point" in faults else draw(near)
+              for _ in range(n)]
+    normals = [draw(st.one_of(st.sampled_from([(0.0, 0.0, 0.0), (NAN, 0.0, 1.0), (0.0, INF, 0.0)]),
+                              st.tuples(*[finite_or_special()] * 3)))
+               if "normal" in faults else draw(st.tuples(st.floats(-1, 1), st.floats(-1, 1),
+                                                         st.floats(0.2, 1)))
+               for _ in range(n)]
+    std = [draw(st.sampled_from([NAN, INF, -1.0, 0.0, 1e30])) if "std" in faults else 0.002
+           for _ in range(n)]
+    if "lengths" in faults:
+        which = draw(st.sampled_from(["points", "normals", "std", "empty"]))
+        if which == "empty":
+            points, normals, std = [], [], []
+        else:
+            {"points": points, "normals": normals, "std": std}[which].pop()
+    msg = SuggestTouch.Response(success=True, num_touches=1)
+    from geometry_msgs.msg import Point, Vector3
+
+    msg.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in points]
+    msg.normals = [Vector3(x=float(a), y=float(b), z=float(c)) for a, b, c in normals]
+    msg.surface_std = [float(v) for v in std]
+    msg.scores = [1.0] * len(points)
+    return Case(msg, faults, [f"{len(points)} points, {len(normals)} normals, {len(std)} std"])
+
+
+@settings(max_examples=40, **FUZZ)
+@given(case=suggestions())
+def test_sim_tries_or_counts_each_suggestion(sim, case):
+    """A suggestion from a peer is tried (best first) or counted as bad; either way sim goes on
+    with a touch (a random one when no suggested target works) and nothing escapes."""
+    node = sim
+    before = rejections(node)
+    next_id = node.session.next_touch_id
+    result, msg = node._touch_suggested(case.msg)
+    causes = new_causes(before, rejections(node))
+    outcome(causes, "touched" if msg is not None else "skipped")
+    assert set(causes) <= {"bad_suggestion"}, causes
+    if msg is not None:
+        assert node.session.next_touch_id == next_id + 1 and msg.in_contact
+    else:
+        assert not result.ok and result.skip_reason and node.session.next_touch_id == next_id
+
+
+def test_sim_refuses_a_nonfinite_or_mismatched_suggestion_by_name(sim):
+    from geometry_msgs.msg import Point, Vector3
+
+    node = sim
+    bad = SuggestTouch.Response(success=True, points=[Point(x=NAN)], normals=[Vector3(z=1.0)],
+                                surface_std=[0.001], scores=[1.0])
+    before = rejections(node)
+    node._touch_suggested(bad)
+    assert new_causes(before, rejections(node)) == Counter({"bad_suggestion": 1})
+    short = SuggestTouch.Response(success=True, points=[Point(x=0.4, z=0.1)], normals=[],
+                                  surface_std=[0.001], scores=[1.0])
+    before = rejections(node)
+    node._touch_suggested(short)
+    assert new_causes(before, rejections(node)) == Counter({"bad_suggestion": 1})
+
+
 @st.composite
 def touch_requests(draw) -> Case:
     faults = broken(draw, ("point", "normal", "normal"))

@@ -83,4 +83,17 @@ keep runs/placement/est_2cm20any_tilt10/results.csv \
 timed placement_pose evaluate --instances 1000-1001 --touches 20 --placement estimate \
   --estimate-tilt --rotations none x:10 y:10 z:10 --workers 2 --output runs/placement/pose_estimate
 keep runs/placement/pose_estimate/results.csv docs/results/pose_sensitivity_estimate.csv
+# Active touch (issue #14): random vs active touch targets, both fitting after every touch as the
+# live graph does, 12 unseen procedural + 10 real test objects; tools/active_touch_table.py makes
+# results.md's tables and docs/figures/active_vs_random.png.
+ACTIVE="--touches 1 5 10 20 --fit-every-touch --workers 2"
+for strategy in random active; do
+  timed "active_${strategy}_unseen" evaluate --instances 1000-1001 --strategy $strategy $ACTIVE \
+    --output "runs/active/${strategy}_unseen"
+  keep "runs/active/${strategy}_unseen/results.csv" "docs/results/active_${strategy}_unseen.csv"
+  timed "active_${strategy}_real_test" evaluate --instances none --real test --strategy $strategy \
+    $ACTIVE --output "runs/active/${strategy}_real_test"
+  keep "runs/active/${strategy}_real_test/results.csv" \
+    "docs/results/active_${strategy}_real_test.csv"
+done
 echo "== done"; cat "$TIMES"

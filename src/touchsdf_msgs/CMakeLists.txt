@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/Touch.srv"
   "srv/LoadObject.srv"
   "srv/Reconstruct.srv"
+  "srv/SuggestTouch.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs sensor_msgs shape_msgs
 )
 

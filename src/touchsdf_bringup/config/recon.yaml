@@ -5,3 +5,5 @@
     model_dir: ""             # empty: share/touchsdf_recon/models/deepsdf_cpu
     frame_id: world
     publish_marker: true
+    suggest_touches: true     # rank the next touches after every fit (suggest_touch service)
+    suggestions: 16           # candidates kept per fit, best first

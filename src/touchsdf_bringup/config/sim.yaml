@@ -11,6 +11,8 @@
     seed: 0
     num_touches: 20
     rate_hz: 2.0
+    strategy: random          # random | active (touch where recon's shape is least certain)
+    suggest_timeout_s: 20.0   # active: wait this long for recon's suggestion, then touch at random
     max_attempts_per_touch: 10
     wait_for_subscribers: 1   # bringup sets 2 when it records
     frame_id: world

@@ -9,6 +9,8 @@ launch:
   # truth; recon estimates position, yaw and size with the shape
   - arg: {name: placement, default: "known"}
   - arg: {name: placement_error, default: "0.02,0.2,any,0"}
+  # active: sim touches where recon's shape is least certain (recon's suggest_touch service)
+  - arg: {name: strategy, default: "random"}
   - group:
       - push_ros_namespace: {namespace: touchsdf}
       - node:
@@ -32,3 +34,4 @@ launch:
             - {name: seed, value: "$(var seed)"}
             - {name: placement, value: "$(var placement)"}
             - {name: placement_error, value: "$(var placement_error)"}
+            - {name: strategy, value: "$(var strategy)"}

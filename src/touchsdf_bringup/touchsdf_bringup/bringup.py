@@ -57,7 +57,10 @@ def graph_specs(args, output: Path) -> list[NodeSpec]:
                           params={"object": args.object, "num_touches": args.touches,
                                   "rate_hz": args.rate, "seed": args.seed,
                                   "wait_for_subscribers": waiting, **size_params(args),
-                                  **placement_params(args, output)}))
+                                  **placement_params(args, output),
+                                  **({"strategy": args.strategy}
+                                     if getattr(args, "strategy", "random") != "random"
+                                     else {})}))
     return specs
 
 
@@ -286,6 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--placement-error", default="0.02,0.2,any,0",
                         metavar="POS_M,SCALE_FRAC,YAW,TILT",
                         help="with --placement estimate: error of the prior sim publishes")
+    parser.add_argument("--strategy", choices=("random", "active"), default="random",
+                        help="where sim touches: random targets, or active: where recon's shape "
+                        "is least certain (its suggest_touch service)")
     add_object_options(parser)
     args = parser.parse_args(argv)
     if args.touches < 1 or args.rate <= 0:

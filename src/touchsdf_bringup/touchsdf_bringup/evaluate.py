@@ -41,7 +41,7 @@ from touchsdf_msgs_py.node_main import interruptible
 from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
 from touchsdf_sim.placement_prior import PlacementError
 
-from touchsdf_bringup.reconstruct_object import add_placement_options
+from touchsdf_bringup.reconstruct_object import add_placement_options, add_strategy_options
 
 TOUCH_COUNTS = (1, 5, 10, 20, 40)
 METRICS = ("chamfer_distance", "chamfer_distance_10k", "chamfer_distance_30k", "chamfer_floor",
@@ -137,7 +137,9 @@ def _one_run(job: dict) -> dict:
                  checkpoints=job["touches"], recon_config=config, progress=False,
                  baselines=job["baselines"], object_rotation=rotation, scale=job.get("size"),
                  placement=job.get("placement"), estimate_tilt=job.get("estimate_tilt"),
-                 placement_error=PlacementError.parse(job.get("placement_error", "none")))
+                 placement_error=PlacementError.parse(job.get("placement_error", "none")),
+                 strategy=job.get("strategy", "random"),
+                 fit_every_touch=job.get("fit_every_touch", False))
     out = _jsonable({**result.metrics, "setup": job["setup"]})
     path = Path(job["out"])
     if job["gallery"]:
@@ -160,6 +162,8 @@ def rows_of(run: dict) -> list[dict]:
                "deepsdf_model": run.get("deepsdf_model", ""),
                "placement": run.get("placement", "known"),
                "placement_error": run.get("placement_error", "none"),
+               "strategy": run.get("strategy", "random"),
+               "fit_every_touch": run.get("fit_every_touch", False),
                "touches": entry["touches"]}
         row.update({k: v for k, v in entry.items() if k != "touches"})
         rows.append(row)
@@ -357,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--output", type=Path, required=True)
     add_placement_options(parser)
+    add_strategy_options(parser)
     add_object_options(parser)
     args = parser.parse_args(argv)
     try:
@@ -388,6 +393,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.placement is not None or placement_error != PlacementError().label():
         setup.update(placement=args.placement, placement_error=placement_error,
                      estimate_tilt=args.estimate_tilt)
+    if args.strategy != "random" or args.fit_every_touch:  # runs without it: random, checkpoints
+        setup.update(strategy=args.strategy, fit_every_touch=args.fit_every_touch)
     jobs, done, gallery_runs = [], [], []
     for spec in specs:
         for seed in args.seeds:
@@ -410,7 +417,9 @@ def main(argv: list[str] | None = None) -> int:
                              "threads": 1 if args.workers > 1 else 2, "out": str(out),
                              "size": size, "placement": args.placement,
                              "placement_error": placement_error,
-                             "estimate_tilt": args.estimate_tilt})
+                             "estimate_tilt": args.estimate_tilt,
+                             "strategy": args.strategy,
+                             "fit_every_touch": args.fit_every_touch})
     from tqdm import tqdm
 
     started, failures = time.perf_counter(), []

@@ -77,7 +77,8 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         baselines: bool = False, object_rotation: tuple[str, float] | None = None,
         scale: float | str | None = None, placement: str | None = None,
         placement_error: PlacementError | None = None,
-        estimate_tilt: bool | None = None) -> RunResult:
+        estimate_tilt: bool | None = None, strategy: str = "random",
+        fit_every_touch: bool = False) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count.
 
     ``object_rotation`` (axis, degrees) turns the simulated object and the ground truth the same
@@ -86,19 +87,26 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     placed size (metres, "native" or None for the scene's 0.2 m). ``placement`` (known |
     estimate; None: the recon config's) and ``placement_error``: what recon is told (above);
     ``estimate_tilt`` (None: the recon config's) frees the tilt in ``estimate``.
+    ``strategy``: random targets (TouchSDF's) or ``active`` ones, recon's suggestions from the
+    fit of every touch so far (falling back to a random target when none works);
+    ``fit_every_touch`` fits after every touch with ``random`` too, as the live graph does,
+    so that the two strategies differ only in where they touch.
     """
     from touchsdf_perception.perception_node import shipped_model_dir
     from touchsdf_perception.predictor import PatchPredictor
+    from touchsdf_recon.active_touch import STRATEGIES
     from touchsdf_recon.meshing import normalised_vertices, transform_vertices
     from touchsdf_recon.metrics import mesh_metrics
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.objects import load_object, rotate_object
-    from touchsdf_sim.session import SimSession
+    from touchsdf_sim.session import SimSession, skip_cause
     from tqdm import tqdm
 
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
     started = time.perf_counter()
     times = {"touch_s": 0.0, "perception_s": 0.0, "fit_s": 0.0, "meshing_s": 0.0,
-             "metrics_s": 0.0}
+             "metrics_s": 0.0, "decision_s": 0.0}
     truth = load_object(object_spec)
     to_source = np.eye(4) if truth.to_source is None else np.asarray(truth.to_source)
     if object_rotation is not None:
@@ -137,16 +145,35 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     result = RunResult(metrics={}, mesh_normalised=(np.zeros((0, 3)), np.zeros((0, 3), int)),
                        to_source=to_source)
     attempts, skipped = 0, {}
+    active = {"suggested": 0, "fallback_random": 0}
+    every_touch = fit_every_touch or strategy == "active"
     bar = tqdm(total=touches, desc=f"{object_spec}", unit="touch", disable=not progress,
                leave=False)
     try:
         while len(recon.patches) < touches and attempts < touches * max_attempts_per_touch:
             attempts += 1
-            t0 = time.perf_counter()
-            contact = session.touch()
-            times["touch_s"] += time.perf_counter() - t0
+            if recon.patches and every_touch and (recon.last_fit is None or
+                                                  recon.last_fit.num_touches < len(recon.patches)):
+                t0 = time.perf_counter()
+                recon.fit()
+                times["fit_s"] += time.perf_counter() - t0
+            contact = None
+            if strategy == "active" and recon.latent is not None and not session.wants_random():
+                suggestion = recon.suggest_touches(session.touch_config.guided_max_tries)
+                times["decision_s"] += suggestion.time_s
+                t0 = time.perf_counter()
+                contact, reasons = session.touch_suggested(
+                    suggestion.points, suggestion.normals, suggestion.surface_std_m)
+                times["touch_s"] += time.perf_counter() - t0
+                for key, count in reasons.items():
+                    skipped[f"suggested: {key}"] = skipped.get(f"suggested: {key}", 0) + count
+                active["suggested" if contact is not None else "fallback_random"] += 1
+            if contact is None:
+                t0 = time.perf_counter()
+                contact = session.touch()
+                times["touch_s"] += time.perf_counter() - t0
             if not contact.ok:
-                key = contact.skip_reason.split(" (")[0].split(":")[0]
+                key = skip_cause(contact.skip_reason)
                 skipped[key] = skipped.get(key, 0) + 1
                 continue
             t0 = time.perf_counter()
@@ -206,7 +233,9 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         told_pose, told_scale, truth_pose, truth_scale).items()}
     result.metrics = {
         "object": truth.object_id, "category": truth.category, "seed": seed, "mode": mode,
-        "rotation_axis": axis, "rotation_deg": degrees,
+        "rotation_axis": axis, "rotation_deg": degrees, "strategy": strategy,
+        "fit_every_touch": every_touch, **({"active_" + k: v for k, v in active.items()}
+                                           if strategy == "active" else {}),
         "placement": recon_config.placement.mode, "placement_error": placement_error.label(),
         **told, **placement_metrics(),
         "deepsdf_model": str(recon_config.resolved_model_dir()),
@@ -230,6 +259,17 @@ def add_placement_options(parser: argparse.ArgumentParser) -> None:
                         "0.02,0.2,any,10 (YAW in deg or 'any', TILT in deg; default none)")
     parser.add_argument("--estimate-tilt", action="store_true", default=None,
                         help="with --placement estimate: the tilt is unknown too (fit it)")
+
+
+def add_strategy_options(parser: argparse.ArgumentParser) -> None:
+    """--strategy and --fit-every-touch (reconstruct_object, evaluate)."""
+    parser.add_argument("--strategy", choices=("random", "active"), default="random",
+                        help="where to touch: random targets (TouchSDF's), or active: where the "
+                        "fitted shape is least certain (recon's suggestions, fitting after "
+                        "every touch)")
+    parser.add_argument("--fit-every-touch", action="store_true",
+                        help="fit after every touch (as the live graph does) instead of only at "
+                        "the reported touch counts; implied by --strategy active")
 
 
 def baseline_metrics(recon, truth, seed: int) -> dict:
@@ -296,6 +336,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="AXIS:DEG: turn the object about its normalised x, y or z axis "
                         "(the reconstruction still assumes the canonical pose)")
     add_placement_options(parser)
+    add_strategy_options(parser)
     add_object_options(parser)
     args = parser.parse_args(argv)
     try:
@@ -319,7 +360,8 @@ def main(argv: list[str] | None = None) -> int:
                      arm="none" if args.whole_surface else args.arm, recon_config=config,
                      final_resolution=args.resolution, model_dir=args.model_dir,
                      object_rotation=rotation, scale=size, placement=args.placement,
-                     placement_error=placement_error, estimate_tilt=args.estimate_tilt)
+                     placement_error=placement_error, estimate_tilt=args.estimate_tilt,
+                     strategy=args.strategy, fit_every_touch=args.fit_every_touch)
         write_outputs(result, args.output)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)

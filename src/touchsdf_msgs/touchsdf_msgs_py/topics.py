@@ -33,6 +33,7 @@ RECONSTRUCTION = "reconstruction"    # touchsdf_msgs/Reconstruction, recon -> an
 MESH_MARKER = "mesh_marker"          # visualization_msgs/Marker TRIANGLE_LIST, recon -> RViz/Foxglove
 PLACEMENT = "placement"              # touchsdf_msgs/PlacementEstimate, recon -> anyone
 DIAGNOSTICS = "/diagnostics"         # diagnostic_msgs/DiagnosticArray, every node
+SUGGEST_TOUCH = "suggest_touch"      # service touchsdf_msgs/SuggestTouch, recon -> sim or driver
 
 TACTILE_HISTORY = 100         # contacts a tactile publisher keeps for late joiners (256 KB each)
 LOCAL_SURFACE_HISTORY = 1000  # patches perception keeps for a restarted recon node (~14 KB each)

@@ -47,6 +47,30 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   contact_samples: 96
   seed: 0
 
+active_touch:              # where to touch next (active_touch.py, docs/architecture.md "Active
+                           # touch"); normalised units unless _m (metres)
+  candidates: 768          # surface points scored per decision
+  proposal_points: 6000    # random box points projected onto the predicted surface ...
+  projection_steps: 3      # ... by this many Newton steps on the SDF
+  near_surface: 0.1        # proposals with |sdf| above this are dropped before projecting
+  on_surface: 0.01         # ... and after projecting
+  data_points: 768         # touched surface points in the Laplace posterior of the code
+  noise_std_m: 0.001       # std of one observed SDF value (about the patch error)
+  prior_shrinkage: 0.05    # training-code covariance shrunk towards its mean variance
+  patch_radius_m: 0.006    # a touch observes the surface this far around its centre
+  patch_points: 8          # patch points in the information estimate (centre + ring)
+  max_patch_deviation_m: 0.002  # predicted surface farther from the patch disc: an edge, skip
+  suggestion_spacing_m: 0.015   # suggestions at least this far apart
+  sensor_radius_m: 0.02    # the press must fit the predicted shape: the sensor centre, from
+  body_length_m: 0.07      # contact to the body's end, keeps approach_clearance x the radius
+  approach_samples: 8      # from the surface (8 samples; the SDF saturates at sdf_clamp), and
+  approach_clearance: 0.8  # points 1 mm under the patch disc are inside (not a rim)
+  sdf_clamp: 0.1
+  min_separation_m: 0.01   # from every touched point
+  min_height_m: 0.02       # above the table (lower side touches put the sensor into it)
+  min_normal_z: -0.2       # outward normal's world z at least this (no touch from below)
+  seed: 0
+
 latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",
                            # from config/deepsdf_cpu.yaml), e.g. {max_iterations: 1000, lr: 5.0e-4}
                            # for the paper's fixed recipe

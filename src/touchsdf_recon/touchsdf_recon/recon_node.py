@@ -3,7 +3,10 @@
 The subscription callbacks only validate and queue; a fit worker takes every patch that arrived
 since the last fit (coalescing bursts into one fit), warm-starts the latent, meshes at the live
 resolution and publishes `reconstruction` (+ `mesh_marker`). Services: `reset` (std_srvs/Trigger)
-and `reconstruct` (final mesh at a requested resolution, optionally written to a file).
+and `reconstruct` (final mesh at a requested resolution, optionally written to a file). With
+`suggest_touches` on, the worker also ranks the next touches after every fit (active_touch.py:
+where the shape is least certain) and `suggest_touch` (touchsdf_msgs/SuggestTouch) answers
+with them at once.
 
 Every accepted patch is also written to a session store on disk (session_store.py), so a node
 killed mid-session and restarted recovers every touch once the sim's latched ObjectInfo arrives
@@ -22,7 +25,7 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, Vector3
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
@@ -35,7 +38,7 @@ from touchsdf_msgs_py.node_main import spin_node
 from visualization_msgs.msg import Marker
 
 from touchsdf_msgs.msg import LocalSurface, ObjectInfo, PlacementEstimate, Reconstruction
-from touchsdf_msgs.srv import Reconstruct
+from touchsdf_msgs.srv import Reconstruct, SuggestTouch
 
 POINT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
 MAX_POINTS_PER_PATCH = 200_000  # a TacTip patch has ~10^3 points; far more is a broken sender
@@ -98,6 +101,13 @@ class ReconNode(Node):
             description="known: ObjectInfo's pose and scale are the truth; estimate: they are a "
             "prior and the fit estimates position, yaw and size with the shape; '' = the "
             "config's placement.mode (known)", read_only=True))
+        self.declare_parameter("suggest_touches", True, ParameterDescriptor(
+            description="rank the next touches after every fit (about 0.2 s on 2 cores) and "
+            "answer suggest_touch with them (active touch)"))
+        self.declare_parameter("suggestions", 16, ParameterDescriptor(
+            description="candidate touches kept per fit, best first, at least "
+            "active_touch.suggestion_spacing_m apart",
+            integer_range=[IntegerRange(from_value=1, to_value=256, step=1)]))
         path = self.get_parameter("config").value or None
         config = ReconConfig.from_yaml(path)
         placement = self.get_parameter("placement").value
@@ -131,6 +141,7 @@ class ReconNode(Node):
         self._state = threading.Lock()  # the reconstructor (worker and services)
         self._stop = False
         self._reset_requested = False
+        self.suggestion = None  # the ranked touches of the last fit (Reconstructor.suggest_touches)
 
         self.reconstruction_pub = self.create_publisher(Reconstruction, contract.RECONSTRUCTION,
                                                         contract.RECONSTRUCTION_QOS)
@@ -148,6 +159,8 @@ class ReconNode(Node):
         services = ReentrantCallbackGroup()
         self.create_service(Trigger, "reset", self._on_reset, callback_group=services)
         self.create_service(Reconstruct, "reconstruct", self._on_reconstruct,
+                            callback_group=services)
+        self.create_service(SuggestTouch, contract.SUGGEST_TOUCH, self._on_suggest_touch,
                             callback_group=services)
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -204,6 +217,7 @@ class ReconNode(Node):
                 return
             self.object, self.ground_truth = msg, truth
             self.recon.set_object(pose, msg.scale)
+            self.suggestion = None
             recovered = self._open_session(msg, pose)
         self.health.count("objects")
         self.get_logger().info(f"object {msg.object_id} (scale {msg.scale:.3f}); "
@@ -327,6 +341,14 @@ class ReconNode(Node):
         self.health.count("fits")
         self.health.gauge("fit_time_s", fit.result.time_s)
         self.health.gauge("meshing_time_s", mesh.time_s)
+        if self.get_parameter("suggest_touches").value:  # the last one serves until then
+            try:
+                self.suggestion = self.recon.suggest_touches(
+                    self.get_parameter("suggestions").value)
+                self.health.gauge("decision_time_s", self.suggestion.time_s)
+            except Exception as err:  # noqa: BLE001 - the mesh is out; say why no suggestion
+                self.suggestion = None
+                self.health.reject("suggest_error", repr(err))
         self.get_logger().info(
             f"{fit.num_touches} touches: loss {fit.result.loss:.4f} in {fit.result.iterations} "
             f"iterations, {fit.result.time_s:.2f} s fit + {mesh.time_s:.2f} s mesh"
@@ -390,6 +412,7 @@ class ReconNode(Node):
         with self._state:
             dropped = len(self.recon.patches)
             self.recon.reset()
+            self.suggestion = None
             on_disk = self.store.clear() if self.store is not None else 0
             if self.store is not None and self.object is not None:
                 self._open_session(self.object, self.recon.pose)  # new, empty: later touches persist
@@ -400,6 +423,43 @@ class ReconNode(Node):
         response.message = (f"cleared {dropped} stored and {queued} queued touches"
                             + (f" and {on_disk} in the session store" if self.store else ""))
         self.get_logger().warning(f"reset: {response.message}")
+        return response
+
+    def _on_suggest_touch(self, request: SuggestTouch.Request,
+                          response: SuggestTouch.Response) -> SuggestTouch.Response:
+        """The ranked touches of the last fit (computed by the worker, so this is instant)."""
+        self.health.count("suggest_requests")
+        suggestion, obj = self.suggestion, self.object
+        response.header.frame_id = self.frame_id
+        response.header.stamp = self.get_clock().now().to_msg()
+        if not self.get_parameter("suggest_touches").value:
+            response.success, response.message = False, "suggest_touches is off"
+            return response
+        if suggestion is None or obj is None:
+            response.success, response.message = False, "no fit yet"
+            return response
+        response.object_id, response.num_touches = obj.object_id, suggestion.num_touches
+        if suggestion.num_touches < request.min_touches:
+            response.success = False
+            response.message = (f"last fit has {suggestion.num_touches} touches, "
+                                f"{request.min_touches} wanted: ask again")
+            return response
+        count = request.max_candidates or self.get_parameter("suggestions").value
+        n = min(int(count), len(suggestion.points))
+        if n == 0:
+            response.success = False
+            response.message = "no candidate left on the predicted surface"
+            return response
+        response.points = [Point(x=float(x), y=float(y), z=float(z))
+                           for x, y, z in suggestion.points[:n]]
+        response.normals = [Vector3(x=float(x), y=float(y), z=float(z))
+                            for x, y, z in suggestion.normals[:n]]
+        response.scores = [float(v) for v in suggestion.scores[:n]]
+        response.surface_std = [float(v) for v in suggestion.surface_std_m[:n]]
+        response.decision_time = float(suggestion.time_s)
+        response.success = True
+        response.message = (f"{n} candidates from the fit of {suggestion.num_touches} touches, "
+                            f"best {suggestion.scores[0]:.2f} nats")
         return response
 
     def _on_reconstruct(self, request: Reconstruct.Request,

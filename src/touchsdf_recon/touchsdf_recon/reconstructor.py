@@ -16,6 +16,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from touchsdf_recon.active_touch import (
+    ActiveTouchConfig,
+    TouchCandidates,
+    approachable,
+    far_from,
+    prior_precision,
+    rank_touches,
+    spread_out,
+    surface_proposals,
+)
 from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
 from touchsdf_recon.latent_fit import FitConfig, FitResult, fit_latent
 from touchsdf_recon.meshing import (
@@ -99,6 +109,8 @@ class ReconConfig:
     training_code_starts: int = 0
     # known: the told placement (ObjectInfo) is the truth; estimate: fitted with the shape
     placement: PlacementConfig = field(default_factory=PlacementConfig)
+    # where to touch next (issue #14): candidate touches scored by the shape's uncertainty
+    active_touch: ActiveTouchConfig = field(default_factory=ActiveTouchConfig)
     live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
     num_threads: int = 2
@@ -114,6 +126,7 @@ class ReconConfig:
             "patches": (PatchSampling, data.pop("patches", {})),
             "support": (SupportPrior, data.pop("support", {})),
             "placement": (PlacementConfig, data.pop("placement", {})),
+            "active_touch": (ActiveTouchConfig, data.pop("active_touch", {})),
             "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
             "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
         }
@@ -132,6 +145,18 @@ class Patch:
     points: np.ndarray  # (N, 3) normalised frame
     normals: np.ndarray  # (N, 3) unit, normalised frame
     sdf: np.ndarray  # (N,) normalised units (0 on the surface)
+
+
+@dataclass
+class TouchSuggestion:
+    """Ranked next touches in the world frame (metres), best first, and what they came from."""
+
+    points: np.ndarray  # (C, 3) predicted surface points
+    normals: np.ndarray  # (C, 3) outward unit normals: approach along -normal
+    scores: np.ndarray  # (C,) expected information of a touch there, nats
+    surface_std_m: np.ndarray  # (C,) std of the surface position along the normal
+    num_touches: int  # touches of the fit they come from
+    time_s: float  # what the decision took (uncertainty + scoring)
 
 
 @dataclass
@@ -173,6 +198,7 @@ class Reconstructor:
         self.hypotheses: list[Hypothesis] = []
         self.searched_at = 0
         self.last_placement_fit: PlacementFit | None = None
+        self._prior_precision: torch.Tensor | None = None
 
     @property
     def estimating(self) -> bool:
@@ -307,18 +333,24 @@ class Reconstructor:
         return (np.concatenate([pts, *extra_p]).astype(np.float32),
                 np.concatenate([sdf, *extra_s]).astype(np.float32))
 
+    def all_samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """What a fit fits: (points, target SDFs, lower-bound mask or None), told frame: the
+        patches with their offsets, then the support prior's free space."""
+        points, sdf = self.fit_samples()
+        on_table = self.estimating and self.config.placement.on_table
+        free_p, free_d = self.support_samples(table=True if on_table else None)
+        bound = None  # lower-bound samples only when there are some
+        if len(free_p):
+            bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
+            points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
+        return points, sdf, bound
+
     # ------------------------------------------------------------------------------ fitting
     def fit(self, warm_start: bool = True) -> Fit:
         """Fit the latent to every stored patch (warm from the last fit unless told otherwise)."""
         if not self.patches:
             raise ValueError("no touches to fit")
-        points, sdf = self.fit_samples()
-        on_table = self.estimating and self.config.placement.on_table
-        free_p, free_d = self.support_samples(table=True if on_table else None)
-        bound = None  # lower-bound samples only when the support prior adds some
-        if len(free_p):
-            bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
-            points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
+        points, sdf, bound = self.all_samples()
         if self.estimating:
             return self._fit_placement(points, sdf, bound, warm_start)
         init = self.latent if (warm_start and self.latent is not None) else None
@@ -386,6 +418,58 @@ class Reconstructor:
                                          coarse_resolution=min(config.coarse_resolution,
                                                                int(resolution)))
         return mesh_decoder(self.decoder, self.latent, config)
+
+    # ------------------------------------------------------------------------------ active touch
+    def suggest_touches(self, count: int = 8) -> TouchSuggestion:
+        """The ``count`` most informative next touches on the current fit (active_touch.py).
+
+        Candidates lie on the predicted surface at the placement in use, above the table, not
+        approached from below and away from every touched point; the robot judges the rest
+        (its reach). ValueError before the first fit."""
+        import time
+
+        if self.latent is None or not self.patches:
+            raise ValueError("nothing fitted yet: no touch to suggest")
+        started = time.perf_counter()
+        cfg = self.config.active_touch
+        rng = np.random.default_rng([cfg.seed, len(self.patches)])
+        if self._prior_precision is None:
+            self._prior_precision = prior_precision(self.training_latents, cfg.prior_shrinkage)
+        pose, scale = self.placement()
+        told_to_object = np.eye(4)
+        if self.estimating and self.hypotheses:
+            told_to_object = np.linalg.inv(self.hypotheses[0].matrix(self.up_normalised()))
+        touched = np.concatenate([p.points[p.sdf == 0] for p in self.patches.values()])
+        observed = touched[rng.choice(len(touched), min(cfg.data_points, len(touched)),
+                                      replace=False)]
+        observed = observed @ told_to_object[:3, :3].T + told_to_object[:3, 3]
+        points, normals = surface_proposals(self.decoder, self.latent, cfg, rng)
+        points_w = transform_vertices(points, pose, scale)
+        normals_w = normals @ pose[:3, :3].T
+        keep = ((points_w[:, 2] - self.config.support.table_z_m >= cfg.min_height_m)
+                & (normals_w[:, 2] >= cfg.min_normal_z)
+                & far_from(points_w, self.to_world_told(touched), cfg.min_separation_m))
+        keep = np.flatnonzero(keep)
+        if len(keep) > 2 * cfg.candidates:
+            keep = np.sort(rng.choice(keep, 2 * cfg.candidates, replace=False))
+        keep = keep[approachable(self.decoder, self.latent, points[keep], normals[keep], cfg,
+                                 scale)]
+        if len(keep) > cfg.candidates:
+            keep = np.sort(rng.choice(keep, cfg.candidates, replace=False))
+        ranked: TouchCandidates = rank_touches(
+            self.decoder, self.latent, self._prior_precision, observed, points[keep],
+            normals[keep], cfg, scale)
+        top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
+                         cfg.suggestion_spacing_m)
+        return TouchSuggestion(
+            points=transform_vertices(ranked.points[top], pose, scale),
+            normals=ranked.normals[top] @ pose[:3, :3].T, scores=ranked.scores[top],
+            surface_std_m=ranked.surface_std[top] * scale, num_touches=self.last_fit.num_touches,
+            time_s=time.perf_counter() - started)
+
+    def to_world_told(self, points: np.ndarray) -> np.ndarray:
+        """Told-frame points (what patches are stored in) in the world."""
+        return transform_vertices(points, self.pose, self.scale)
 
     def to_world(self, vertices: np.ndarray) -> np.ndarray:
         """Object-frame vertices (a mesh of the latent) in the world, at the placement in use."""

@@ -31,3 +31,13 @@ touch:
   max_target_tries: 50            # accessible sampling: candidate targets before giving up
   table_clearance_m: 0.001        # accessible: lowest sensor point at least this above z = 0
   reject_body_collision: true     # skip touches whose sensor body would enter the object
+  # guided touches (targets suggested from the shape estimate, strategy active): the approach
+  # starts guided_approach_m out along the normal and stops at the first contact, so a surface
+  # in front of the estimate is met on the way in; the press may go about 3 surface std past
+  # the target, within [guided_min_search_m, guided_max_search_m]
+  guided_approach_m: 0.04
+  guided_min_search_m: 0.01
+  guided_max_search_m: 0.04
+  guided_max_tries: 16            # suggested targets tried per touch before a random one
+  active_random_every: 3          # strategy active: every Nth touch random all the same (0: never):
+                                  # suggestions lie on the fitted shape, a part it lacks is found by chance

@@ -149,12 +149,15 @@ class PenetrationRenderer:
         z_skin = self._z_skin[hit]
         scale = 255.0 / g.max_penetration_m
         needed = g.contact_mean_intensity * d.size  # contact: sum of intensities > needed
-        for k in range(num_steps + 1):
-            zk = z - k * step_m
-            P = np.where(zk >= 0.0, z_skin - zk, 0.0)
-            total = np.clip(np.rint(P * scale), 0, 255).sum()
-            if total > needed:
-                return k
+        chunk = 16  # steps evaluated at once (a long guided approach has hundreds)
+        for first in range(0, num_steps + 1, chunk):
+            k = np.arange(first, min(first + chunk, num_steps + 1))
+            zk = z[None, :] - k[:, None] * step_m
+            P = np.where(zk >= 0.0, z_skin[None, :] - zk, 0.0)
+            total = np.clip(np.rint(P * scale), 0, 255).sum(axis=1)
+            hits = np.flatnonzero(total > needed)
+            if len(hits):
+                return int(k[hits[0]])
         return None
 
     def render(self, sensor_pose: np.ndarray) -> np.ndarray:

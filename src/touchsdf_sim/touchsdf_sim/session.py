@@ -62,6 +62,12 @@ def native_scale(obj) -> float:
     return float(size)
 
 
+def skip_cause(reason: str) -> str:
+    """A skip reason without its details and numbers ('only 157 patch ray hits (< 250)' ->
+    'only N patch ray hits'): the key skips are counted by."""
+    return re.sub(r"\d+(\.\d+)?", "N", reason.split(" (")[0].split(":")[0]).strip()
+
+
 class SimSession:
     """Scene + touch sampler + seeded target stream + touch numbering."""
 
@@ -151,6 +157,36 @@ class SimSession:
         if result.ok:
             self.next_touch_id += 1
         return result
+
+    def wants_random(self) -> bool:
+        """Strategy active: is the next touch one of the every-Nth random ones?"""
+        every = self.touch_config.active_random_every
+        return every > 0 and (self.next_touch_id + 1) % every == 0
+
+    def search_distance(self, surface_std_m: float) -> float:
+        """How far beyond a suggested target a guided touch approaches from and presses to:
+        3 std of the surface estimate there, within the touch config's bounds (metres)."""
+        cfg = self.touch_config
+        std = float(surface_std_m) if np.isfinite(surface_std_m) else cfg.guided_max_search_m
+        return float(np.clip(3.0 * std, cfg.guided_min_search_m, cfg.guided_max_search_m))
+
+    def touch_suggested(self, points: np.ndarray, normals: np.ndarray, surface_std_m: np.ndarray
+                        ) -> tuple[TouchResult | None, dict[str, int]]:
+        """Try suggested targets (best first, world frame) until one touch succeeds, at most
+        ``guided_max_tries``; (the touch or None, skip reasons counted by cause). A target the
+        arm cannot reach, or where the true surface is not within the search distance, is
+        skipped like a random one would be."""
+        reasons: dict[str, int] = {}
+        limit = self.touch_config.guided_max_tries
+        for point, normal, std in list(zip(points, normals, surface_std_m, strict=True))[:limit]:
+            result = self.sampler.touch(self.rng, point, normal, touch_id=self.next_touch_id,
+                                        search_m=self.search_distance(std))
+            if result.ok:
+                self.next_touch_id += 1
+                return result, reasons
+            key = skip_cause(result.skip_reason)
+            reasons[key] = reasons.get(key, 0) + 1
+        return None, reasons
 
     def close(self) -> None:
         if self.scene is not None:

@@ -2,7 +2,11 @@
 
 Publishes `tactile` (TactileContact per completed touch), `tactile/image` (the penetration map for
 viewers), `object` (ObjectInfo, latched) and /diagnostics. Services `touch` and `load_object`. With
-num_touches > 0 it explores by itself at rate_hz until that many touches succeeded.
+num_touches > 0 it explores by itself at rate_hz until that many touches succeeded: at random
+targets (`strategy: random`, TouchSDF's), or (`strategy: active`) at the targets recon suggests
+on `suggest_touch` from its fit of every touch so far, tried best first, falling back to a
+random target (and saying why) when none works or no suggestion comes in time. The exploration
+never blocks on recon: a timer tick sends the request, later ticks collect the answer.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from touchsdf_msgs_py.node_health import NodeHealth
 from touchsdf_msgs_py.node_main import spin_node
 
 from touchsdf_msgs.msg import ObjectInfo, TactileContact
-from touchsdf_msgs.srv import LoadObject, Touch
+from touchsdf_msgs.srv import LoadObject, SuggestTouch, Touch
 from touchsdf_sim.objects import with_up_axis
 from touchsdf_sim.placement_prior import PlacementError, told_placement
 from touchsdf_sim.session import ARM_PRESETS, SCALE_RANGE_M, SimSession
@@ -109,6 +113,12 @@ class SimNode(Node):
         p("truth_file", "", _descriptor(
             "placement estimate: JSON file the true placement and ground-truth mesh are "
             "written to for evaluation ('' = nowhere)", read_only=True))
+        p("strategy", "random", _descriptor(
+            "exploration targets: random (TouchSDF's) or active (recon's suggest_touch service: "
+            "where its shape is least certain; random when none works)", read_only=True))
+        p("suggest_timeout_s", 20.0, _descriptor(
+            "active: wait this long for a suggestion from the fit of every touch so far before "
+            "touching at random", lo=0.0, hi=600.0))
         p("publish_image", True, _descriptor("also publish tactile/image for viewers"))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -121,6 +131,10 @@ class SimNode(Node):
             raise ValueError(f"parameter placement must be 'known' or 'estimate', got "
                              f"{self.placement_mode!r}")
         self.placement_error = PlacementError.parse(g("placement_error").value)
+        self.strategy = g("strategy").value
+        if self.strategy not in ("random", "active"):
+            raise ValueError(f"parameter strategy must be 'random' or 'active', got "
+                             f"{self.strategy!r}")
         self.session = SimSession(
             with_up_axis(g("object").value, self.up_axis), seed=g("seed").value,
             arm=g("arm").value, accessible_only=g("accessible_only").value,
@@ -141,13 +155,19 @@ class SimNode(Node):
         self.explore_timer = self.create_timer(1.0 / g("rate_hz").value, self._explore,
                                                callback_group=scene_group)
         self.create_timer(1.0, self.health.publish_diagnostics)
+        self.suggest_client = self.create_client(
+            SuggestTouch, contract.SUGGEST_TOUCH, callback_group=MutuallyExclusiveCallbackGroup())
+        self._suggest_future = None  # the request in flight (active strategy)
+        self._waiting_since: float | None = None  # when this touch began waiting for one
+        self._suggest_refusal = ""  # recon's last reason for not suggesting yet
         self.attempts = 0
         self.exploration_done = False
         self._publish_object()
         self.get_logger().info(
             f"object {self.session.placement.object_id} at scale {self.session.placement.scale} "
             f"(ground truth {self.session.placement.mesh_path}); exploring "
-            f"{g('num_touches').value} touches at {g('rate_hz').value} Hz")
+            f"{g('num_touches').value} touches at {g('rate_hz').value} Hz, strategy "
+            f"{self.strategy}")
 
     # ------------------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -231,12 +251,96 @@ class SimNode(Node):
                 f"in {self.attempts} attempts (see the skip reasons above)")
             self.exploration_done = True
             return
-        self.attempts += 1
-        result, msg = self._run_touch()
+        planned_random = self.strategy == "active" and self.session.wants_random()
+        if self.strategy == "active" and self.session.next_touch_id > 0 and not planned_random:
+            result, msg = self._active_touch()
+            if result is None:
+                return  # a suggestion is on its way
+        else:
+            self.attempts += 1
+            result, msg = self._run_touch()
+            if planned_random and msg is not None:  # touch.active_random_every
+                self.health.count("active_planned_random")
         if msg is not None:
             self.get_logger().info(
                 f"touch {result.touch_id}: {result.num_patch_hits} patch rays hit, mean "
                 f"intensity {result.mean_intensity:.2f}")
+
+    def _active_touch(self):
+        """One step of the active exploration: (None, None) while waiting for recon's
+        suggestion, else the touch made (at a suggested target, or a random one)."""
+        now = time.monotonic()
+        if self._waiting_since is None:
+            self._waiting_since = now
+        timed_out = now - self._waiting_since > self.get_parameter("suggest_timeout_s").value
+        why = ""
+        if self._suggest_future is None and not timed_out:
+            if not self.suggest_client.service_is_ready():
+                return None, None
+            request = SuggestTouch.Request(
+                max_candidates=self.session.touch_config.guided_max_tries,
+                min_touches=self.session.next_touch_id)
+            self._suggest_future = self.suggest_client.call_async(request)
+            return None, None
+        if self._suggest_future is not None:
+            if not self._suggest_future.done():
+                if not timed_out:
+                    return None, None
+                self._suggest_future.cancel()
+                why = "recon did not answer in time"
+            else:
+                response = self._suggest_future.result()
+                self._suggest_future = None
+                if response is not None and response.success:
+                    return self._touch_suggested(response)
+                self._suggest_refusal = response.message if response is not None else "no answer"
+                if not timed_out:
+                    return None, None  # recon has not fitted the latest touch yet: ask again
+                why = self._suggest_refusal
+            self._suggest_future = None
+        else:
+            why = self._suggest_refusal or "recon's suggest_touch is not available"
+        self._suggest_refusal = ""
+        self._waiting_since = None
+        self.health.count("active_fallback_random")
+        self.get_logger().warning(f"active: no suggestion in "
+                                  f"{self.get_parameter('suggest_timeout_s').value:.0f} s "
+                                  f"({why}); touching at random")
+        self.attempts += 1
+        return self._run_touch()
+
+    def _touch_suggested(self, response: SuggestTouch.Response):
+        """Try recon's candidates best first; random when none of them works."""
+        self._waiting_since, self._suggest_refusal = None, ""
+        points = np.array([[p.x, p.y, p.z] for p in response.points], dtype=np.float64)
+        normals = np.array([[n.x, n.y, n.z] for n in response.normals], dtype=np.float64)
+        std = np.asarray(response.surface_std, dtype=np.float64)
+        good = (len(points) == len(normals) == len(std) and len(points) > 0
+                and np.isfinite(points).all() and np.isfinite(normals).all()
+                and (np.abs(normals).max(axis=1) > 1e-9).all())
+        if not good:
+            self.health.reject("bad_suggestion", "suggest_touch answered with empty, mismatched "
+                               "or non-finite candidates")
+            reasons = {"bad suggestion": 1}
+            result = None
+        else:
+            started = time.perf_counter()
+            try:
+                result, reasons = self.session.touch_suggested(points, normals, std)
+            except ValueError as err:  # a target the session refuses (e.g. |normal| overflows)
+                self.health.reject("bad_suggestion", str(err))
+                result, reasons = None, {"bad suggestion": 1}
+            self.health.gauge("touch_time_s", time.perf_counter() - started)
+        self.attempts += 1
+        self.health.count("attempts")
+        if result is not None:
+            self.health.count("active_touches")
+            return result, self._publish_touch(result)
+        self.health.count("active_fallback_random")
+        self.get_logger().info(f"active: none of {len(points)} suggested targets worked "
+                               f"({', '.join(f'{k}: {v}' for k, v in reasons.items())}); "
+                               "touching at random")
+        return self._run_touch()
 
     def _on_touch(self, request: Touch.Request, response: Touch.Response) -> Touch.Response:
         point = normal = None
@@ -313,6 +417,7 @@ class SimNode(Node):
             self.get_logger().error(f"load_object failed: {err}")
             return refuse(str(err))
         self.attempts, self.exploration_done = 0, False
+        self._waiting_since = None
         self._publish_object()
         response.success = True
         response.message = f"loaded {placement.object_id}"

@@ -19,6 +19,7 @@ contact), so the result is the same as rendering every step.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -46,6 +47,17 @@ class TouchConfig:
     max_target_tries: int = 50  # accessible sampling: candidates tried before giving up
     table_clearance_m: float = 0.001  # accessible: lowest sensor point stays this far above z=0
     reject_body_collision: bool = True  # skip when object vertices lie inside the sensor body
+    # Guided touches (a target from a shape estimate, issue #14): the true surface may lie in
+    # front of the target (the estimate is too small: the approach starts guided_approach_m
+    # out and stops at the first contact, whatever it touches) or behind it, within about the
+    # estimate's uncertainty (the press may go that far past it, clipped to [min, max]).
+    guided_approach_m: float = 0.04
+    guided_min_search_m: float = 0.01
+    guided_max_search_m: float = 0.04
+    guided_max_tries: int = 16  # suggested targets tried per touch before a random one
+    # strategy active: every Nth touch at a random target all the same (0: never). Suggestions
+    # lie on the fitted shape; a part it has not grown (a handle) is found only by chance.
+    active_random_every: int = 3
 
     def __post_init__(self) -> None:
         if self.sampling not in SAMPLING_MODES:
@@ -56,8 +68,14 @@ class TouchConfig:
         for name in ("step_m", "start_clearance_m", "max_press_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"TouchConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.max_target_tries < 1:
-            raise ValueError("TouchConfig.max_target_tries must be >= 1")
+        if self.active_random_every < 0:
+            raise ValueError("TouchConfig.active_random_every must be >= 0")
+        if self.max_target_tries < 1 or self.guided_max_tries < 1:
+            raise ValueError("TouchConfig.max_target_tries and guided_max_tries must be >= 1")
+        if not 0 < self.guided_min_search_m <= self.guided_max_search_m or \
+                not self.guided_approach_m > 0:
+            raise ValueError("TouchConfig needs 0 < guided_min_search_m <= guided_max_search_m "
+                             "and guided_approach_m > 0")
 
     @property
     def num_steps(self) -> int:
@@ -169,9 +187,10 @@ class TouchSampler:
         T[:3, 3] = point + normal * (self.geometry.skin_radius_m + tip_offset_m)
         return T
 
-    def _accessible(self, point: np.ndarray, normal: np.ndarray, roll: float) -> str:
+    def _accessible(self, point: np.ndarray, normal: np.ndarray, roll: float,
+                    cfg: TouchConfig | None = None) -> str:
         """"" when the target can be touched by the arm from above the table, else why not."""
-        cfg = self.config
+        cfg = cfg or self.config
         for offset in (cfg.start_clearance_m, 0.0):
             if self.lowest_sensor_z(self.pose_for(point, normal, roll, offset)) < \
                     cfg.table_clearance_m:
@@ -195,9 +214,21 @@ class TouchSampler:
         target_normal: np.ndarray | None = None,
         touch_id: int = 0,
         roll_rad: float | None = None,
+        search_m: float | None = None,
     ) -> TouchResult:
-        """One touch: at a random target drawn from ``rng`` or at the given point and normal."""
+        """One touch: at a random target drawn from ``rng`` or at the given point and normal.
+
+        ``search_m`` (a given target only): the target is an estimate, a guided touch. The
+        approach starts ``guided_approach_m`` outside it (a surface in front of the estimate
+        is met on the way in) and the press may go ``search_m`` past it (at least the
+        configured press)."""
         cfg = self.config
+        if search_m is not None and target_point is not None:
+            if not (math.isfinite(search_m) and search_m > 0):
+                raise ValueError(f"search_m must be finite and > 0, got {search_m}")
+            cfg = dataclasses.replace(
+                cfg, start_clearance_m=max(cfg.start_clearance_m, cfg.guided_approach_m),
+                max_press_m=max(cfg.max_press_m, search_m))
         if target_point is None:
             if rng is None:
                 raise ValueError("touch() needs an rng or a target_point and target_normal")
@@ -219,12 +250,25 @@ class TouchSampler:
             normal = normal / norm
             roll = self._roll(rng) if roll_rad is None else float(roll_rad)
             if cfg.sampling == "accessible":
-                for offset in (cfg.start_clearance_m, 0.0):
-                    if self.lowest_sensor_z(self.pose_for(point, normal, roll, offset)) < \
-                            cfg.table_clearance_m:
-                        return self._skip(touch_id, "sensor would go below the support plane",
-                                          point, normal)
-        return self._press(touch_id, point, normal, roll)
+                if search_m is not None:  # the longest standoff the arm can start from
+                    cfg = self._guided_standoff(point, normal, roll, cfg)
+                # the check a random target passes before it is pressed (table, then IK)
+                why = self._accessible(point, normal, roll, cfg)
+                if why:
+                    return self._skip(touch_id, why, point, normal)
+        return self._press(touch_id, point, normal, roll, cfg)
+
+    def _guided_standoff(self, point: np.ndarray, normal: np.ndarray, roll: float,
+                         cfg: TouchConfig) -> TouchConfig:
+        """cfg with the start clearance halved (at most twice, not below the configured one)
+        until the arm reaches the start pose: a far start is often out of reach sideways."""
+        clearance = cfg.start_clearance_m
+        for _ in range(3):
+            if clearance <= self.config.start_clearance_m or self.scene.arm.solve(
+                    self.pose_for(point, normal, roll, clearance)).reachable:
+                break
+            clearance = max(self.config.start_clearance_m, clearance / 2)
+        return dataclasses.replace(cfg, start_clearance_m=clearance)
 
     def _sample_target(self, rng: np.random.Generator, roll: float
                        ) -> tuple[np.ndarray, np.ndarray, str]:
@@ -259,9 +303,10 @@ class TouchSampler:
             patch_points_world=np.zeros((0, 3)), patch_normals_world=np.zeros((0, 3)),
             target_point=point, target_normal=normal, **extra)
 
-    def _press(self, touch_id: int, point: np.ndarray, normal: np.ndarray, roll: float
-               ) -> TouchResult:
-        cfg, g, scene = self.config, self.geometry, self.scene
+    def _press(self, touch_id: int, point: np.ndarray, normal: np.ndarray, roll: float,
+               cfg: TouchConfig | None = None) -> TouchResult:
+        cfg = cfg or self.config
+        g, scene = self.geometry, self.scene
         K = cfg.num_steps
         commanded = [self.pose_for(point, normal, roll, cfg.start_clearance_m - k * cfg.step_m)
                      for k in range(K + 1)]

@@ -1,0 +1,260 @@
+"""Active touch (issue #14): where is the fitted shape least certain, and which touch tells most.
+
+Uncertainty comes from the prior itself, by a linearised Laplace approximation over the latent
+code. The training codes give a Gaussian prior over shapes, N(mean, covariance of the codes);
+each fit sample adds an observation of the SDF there with noise ``noise_std``; linearising the
+decoder about the fitted code z*, the posterior covariance of the code is
+
+    Sigma = (Sigma0^-1 + J^T J / noise^2)^-1,    J_i = d sdf(x_i, z) / dz at z*
+
+and the standard deviation of the surface position at a surface point c (along its normal) is
+sqrt(J_c Sigma J_c^T) / |grad_x sdf(c)|. Touched regions come out certain, the rest of the
+surface as uncertain as the training set varies there (a mug's handle, a bottle's neck).
+
+A touch observes a patch, not a point. The candidate touches are points on the predicted surface
+(random points in the box projected onto the zero level set); each one's score is the expected
+information of observing its patch (a disc of ``patch_radius_m`` in its tangent plane),
+0.5 logdet(I + G Sigma G^T / noise^2) nats, so a patch of points that all say the same thing
+counts once. Reachability is the robot's to judge; here only what any arm on a table needs:
+above the table, not approached from below, not on a touched patch.
+
+Everything is in the normalised frame of the fitted shape except the ``_m`` fields (metres),
+which the caller converts with the placement's scale. No rclpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+STRATEGIES = ("random", "active")
+
+
+@dataclass(frozen=True)
+class ActiveTouchConfig:
+    """How candidate touches are proposed and scored (recon.yaml ``active_touch:``)."""
+
+    candidates: int = 768  # surface points scored per decision
+    proposal_points: int = 6000  # random box points projected onto the predicted surface
+    projection_steps: int = 3  # Newton steps x <- x - sdf grad / |grad|^2
+    near_surface: float = 0.1  # proposals with |sdf| above this are dropped before projecting
+    on_surface: float = 0.01  # ... and after projecting (normalised units)
+    data_points: int = 768  # fit samples (surface points) that enter the posterior
+    noise_std_m: float = 0.001  # std of one observed SDF value (the patch error, ~1 mm)
+    prior_shrinkage: float = 0.05  # prior covariance shrunk towards its mean variance
+    patch_radius_m: float = 0.006  # a touch observes the surface this far around its centre
+    patch_points: int = 8  # points of the patch in the information estimate (centre + ring)
+    max_patch_deviation_m: float = 0.002  # surface farther from the patch disc: an edge, skip
+    suggestion_spacing_m: float = 0.015  # suggestions at least this far apart
+    # The press must fit the predicted shape (approachable()): the sensor centre, from contact
+    # to body_length_m behind, keeps approach_clearance x sensor_radius_m from the surface (the
+    # decoder's SDF saturates at sdf_clamp, 0.1 = 20 mm at 0.2 m), and the patch is held up.
+    sensor_radius_m: float = 0.02  # the TacTip skin radius
+    body_length_m: float = 0.07  # the sensor body behind the skin
+    approach_samples: int = 8
+    approach_clearance: float = 0.8
+    sdf_clamp: float = 0.1  # the decoder's training clamp (normalised)
+    min_separation_m: float = 0.01  # from every touched point (metres)
+    min_height_m: float = 0.02  # above the table (metres): the sensor radius, lower side
+    # touches would put the sensor into the table
+    min_normal_z: float = -0.2  # outward normal's world z at least this (no touch from below)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("candidates", "proposal_points", "data_points", "patch_points",
+                     "approach_samples"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"active_touch.{name} must be >= 1, got {getattr(self, name)}")
+        if self.patch_points < 2:
+            raise ValueError("active_touch.patch_points must be >= 2 (a centre and a ring)")
+        for name in ("near_surface", "on_surface", "noise_std_m", "patch_radius_m",
+                     "max_patch_deviation_m", "suggestion_spacing_m", "sensor_radius_m",
+                     "approach_clearance", "sdf_clamp"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"active_touch.{name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.prior_shrinkage <= 1:
+            raise ValueError("active_touch.prior_shrinkage must be in [0, 1]")
+        if not -1 <= self.min_normal_z <= 1:
+            raise ValueError("active_touch.min_normal_z must be in [-1, 1]")
+        if self.projection_steps < 0 or self.min_separation_m < 0 or self.body_length_m < 0:
+            raise ValueError("active_touch.projection_steps and min_separation_m must be >= 0")
+
+
+@dataclass
+class TouchCandidates:
+    """Ranked candidate touches, best first (normalised frame of the fitted shape)."""
+
+    points: np.ndarray  # (C, 3) on the predicted surface
+    normals: np.ndarray  # (C, 3) outward unit normals (approach along -normal)
+    scores: np.ndarray  # (C,) expected information of the touch, nats
+    surface_std: np.ndarray  # (C,) std of the surface position along the normal (normalised)
+
+
+def prior_precision(latents: torch.Tensor, shrinkage: float) -> torch.Tensor:
+    """Inverse of the training codes' covariance, shrunk towards its mean variance (float64):
+    a few hundred codes in 128 dimensions give a covariance too poorly conditioned to invert."""
+    z = latents.detach().double()
+    cov = torch.cov(z.T) if len(z) > 1 else torch.zeros(z.shape[1], z.shape[1], dtype=z.dtype)
+    level = float(torch.diagonal(cov).mean()) if len(z) > 1 else 1.0
+    level = level if level > 0 else 1.0
+    cov = (1.0 - shrinkage) * cov + shrinkage * level * torch.eye(len(cov), dtype=z.dtype)
+    return torch.linalg.inv(cov)
+
+
+def sdf_jacobians(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray,
+                  chunk: int = 4096) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(sdf (N,), d sdf / d z (N, L), d sdf / d x (N, 3)) at ``points`` for code ``latent``.
+
+    One backward pass per chunk: each point gets its own copy of the code, so the gradient
+    with respect to that copy is that point's row of the Jacobian. float32, no autocast."""
+    z = latent.detach().float().reshape(1, -1)
+    sdf, jac_z, jac_x = [], [], []
+    for part in np.array_split(np.asarray(points, np.float32),
+                               max(1, int(np.ceil(len(points) / chunk)))):
+        if not len(part):
+            continue
+        x = torch.as_tensor(part).requires_grad_(True)
+        codes = z.expand(len(part), -1).clone().requires_grad_(True)
+        with torch.enable_grad():
+            out = decoder(x, codes)
+            gz, gx = torch.autograd.grad(out.sum(), (codes, x))
+        sdf.append(out.detach().numpy())
+        jac_z.append(gz.numpy())
+        jac_x.append(gx.numpy())
+    if not sdf:
+        size = z.shape[1]
+        return np.zeros(0, np.float32), np.zeros((0, size), np.float32), np.zeros((0, 3), np.float32)
+    return np.concatenate(sdf), np.concatenate(jac_z), np.concatenate(jac_x)
+
+
+def posterior_covariance(prior_prec: torch.Tensor, data_jacobian: np.ndarray,
+                         noise_std: float) -> torch.Tensor:
+    """Laplace posterior covariance of the code (L, L), float64 (module docstring)."""
+    J = torch.as_tensor(data_jacobian, dtype=torch.float64)
+    precision = prior_prec + J.T @ J / noise_std**2
+    return torch.cholesky_inverse(torch.linalg.cholesky(precision))
+
+
+def surface_proposals(decoder: torch.nn.Module, latent: torch.Tensor, config: ActiveTouchConfig,
+                      rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Points on the predicted zero level set and their outward normals (normalised frame)."""
+    pts = rng.uniform(-1.0, 1.0, size=(config.proposal_points, 3)).astype(np.float32)
+    z = latent.detach().float()
+    with torch.no_grad():
+        sdf = decoder(torch.as_tensor(pts), z).numpy()
+    pts = pts[np.abs(sdf) < config.near_surface]
+    grad = np.zeros_like(pts)
+    for _ in range(config.projection_steps + 1):
+        if not len(pts):
+            break
+        x = torch.as_tensor(pts).requires_grad_(True)
+        with torch.enable_grad():
+            out = decoder(x, z)
+            (g,) = torch.autograd.grad(out.sum(), (x,))
+        sdf, grad = out.detach().numpy(), g.numpy()
+        if _ == config.projection_steps:
+            break
+        step = sdf / np.maximum((grad**2).sum(axis=1), 1e-8)
+        pts = np.clip(pts - step[:, None] * grad, -1.0, 1.0).astype(np.float32)
+    if not len(pts):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    norm = np.linalg.norm(grad, axis=1)
+    keep = (np.abs(sdf) < config.on_surface) & (norm > 1e-6)
+    return pts[keep].astype(np.float64), (grad[keep] / norm[keep, None]).astype(np.float64)
+
+
+def patch_discs(points: np.ndarray, normals: np.ndarray, radius: float, count: int
+                ) -> np.ndarray:
+    """(C, count, 3): each candidate's centre and a ring of ``count`` - 1 points at 0.7
+    ``radius`` in its tangent plane, where a touch there would see the surface."""
+    ref = np.where(np.abs(normals[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    a = np.cross(normals, ref)
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = np.cross(normals, a)
+    phi = 2.0 * np.pi * np.arange(count - 1) / max(count - 1, 1)
+    ring = 0.7 * radius * (np.cos(phi)[None, :, None] * a[:, None] +
+                           np.sin(phi)[None, :, None] * b[:, None])
+    return np.concatenate([points[:, None], points[:, None] + ring], axis=1)
+
+
+def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: torch.Tensor,
+                 data_points: np.ndarray, points: np.ndarray, normals: np.ndarray,
+                 config: ActiveTouchConfig, scale_m: float) -> TouchCandidates:
+    """Score candidate surface points by the expected information of touching there.
+
+    ``data_points`` (N, 3): surface samples already observed (the fit's); ``points``/``normals``:
+    the candidates, already filtered for reachability; ``scale_m``: metres per normalised unit
+    (for the ``_m`` settings). A candidate where the predicted surface curves away from the
+    tangent disc of the patch by more than ``max_patch_deviation_m`` is dropped: a rim or an
+    edge gives a grazing contact, not a patch. Returns the rest best first."""
+    noise = config.noise_std_m / scale_m
+    _, J_data, _ = sdf_jacobians(decoder, latent, data_points)
+    sigma = posterior_covariance(prior_prec, J_data, noise)
+    if not len(points):
+        empty = np.zeros(0)
+        return TouchCandidates(np.zeros((0, 3)), np.zeros((0, 3)), empty, empty)
+    m = config.patch_points
+    discs = patch_discs(points, normals, config.patch_radius_m / scale_m, m)
+    sdf, J, gx = sdf_jacobians(decoder, latent, discs.reshape(-1, 3))
+    flat = np.abs(sdf.reshape(len(points), m)).max(axis=1) <= \
+        config.max_patch_deviation_m / scale_m
+    # surface displacement per unit code change: the SDF's change over its spatial slope
+    G = torch.as_tensor(J / np.maximum(np.linalg.norm(gx, axis=1), 1e-6)[:, None],
+                        dtype=torch.float64).reshape(len(points), m, -1)
+    G = G[torch.as_tensor(flat)]
+    points, normals = points[flat], normals[flat]
+    variance = ((G[:, 0] @ sigma) * G[:, 0]).sum(dim=1).clamp_min(0.0).numpy()
+    gram = G @ sigma @ G.transpose(1, 2) / noise**2
+    eye = torch.eye(m, dtype=torch.float64)
+    scores = 0.5 * torch.linalg.slogdet(eye + gram)[1].numpy()
+    order = np.argsort(-scores, kind="stable")
+    return TouchCandidates(points[order], normals[order], scores[order],
+                           np.sqrt(variance[order]))
+
+
+def spread_out(points: np.ndarray, count: int, spacing: float) -> np.ndarray:
+    """Indices of up to ``count`` of ``points`` (ranked best first), greedily skipping any
+    within ``spacing`` of one already chosen: if the best region cannot be touched, the
+    next suggestion is elsewhere."""
+    chosen: list[int] = []
+    for i in range(len(points)):
+        if len(chosen) >= count:
+            break
+        if not chosen or np.min(np.linalg.norm(points[chosen] - points[i], axis=1)) >= spacing:
+            chosen.append(i)
+    return np.asarray(chosen, dtype=int)
+
+
+def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray,
+                 normals: np.ndarray, config: ActiveTouchConfig, scale_m: float) -> np.ndarray:
+    """Mask of candidates the sensor can press along their normal on the predicted shape: its
+    centre, from contact (``sensor_radius_m`` out) to ``body_length_m`` behind, stays
+    ``approach_clearance`` x its radius from the predicted surface (else the body enters the
+    object: inside a mug, under a handle), and the surface holds up the whole patch (points
+    1 mm under its disc are inside; on a rim they are not, and the contact grazes)."""
+    if not len(points):
+        return np.zeros(0, bool)
+    radius = config.sensor_radius_m / scale_m
+    d = radius + np.linspace(0.0, config.body_length_m / scale_m, config.approach_samples)
+    axis = points[:, None] + d[None, :, None] * normals[:, None]
+    under = patch_discs(points, normals, config.patch_radius_m / scale_m,
+                        config.patch_points)[:, 1:] - 0.001 / scale_m * normals[:, None]
+    x = np.concatenate([axis.reshape(-1, 3), under.reshape(-1, 3)])
+    with torch.no_grad():
+        sdf = decoder(torch.as_tensor(x, dtype=torch.float32), latent.detach().float()).numpy()
+    on_axis = sdf[: axis.shape[0] * axis.shape[1]].reshape(axis.shape[:2])
+    below = sdf[axis.shape[0] * axis.shape[1]:].reshape(under.shape[:2])
+    beyond = np.abs(axis).max(axis=2) > 1.0  # outside the box nothing is predicted
+    clear = (on_axis >= config.approach_clearance * min(radius, config.sdf_clamp)) | beyond
+    return clear.all(axis=1) & (below < 0).all(axis=1)
+
+
+def far_from(points: np.ndarray, touched: np.ndarray, distance: float) -> np.ndarray:
+    """Mask of ``points`` farther than ``distance`` from every touched point."""
+    if not len(touched) or distance <= 0 or not len(points):
+        return np.ones(len(points), bool)
+    d, _ = cKDTree(touched).query(points, k=1)
+    return d > distance

@@ -1,0 +1,279 @@
+"""Active touch: the shape uncertainty of a fitted code and the ranking of candidate touches.
+
+A toy decoder with a known answer: a sphere whose radius each latent value bends along one of
+six directions. Where the fit has seen the surface the posterior is certain; the best touch is
+on a bump nothing has observed. Then the same core on the shipped model and a real sim session:
+suggestions respect the table and the touched patches, and a guided touch finds a surface that
+lies centimetres off the suggested point.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from touchsdf_recon.active_touch import (
+    ActiveTouchConfig,
+    patch_discs,
+    posterior_covariance,
+    prior_precision,
+    rank_touches,
+    sdf_jacobians,
+    spread_out,
+    surface_proposals,
+)
+
+DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
+                      dtype=np.float32)
+
+
+class BumpySphere(torch.nn.Module):
+    """SDF |x| - 0.5 - sum_k z_k exp(-|x/|x| - d_k|^2 / 0.3): code value k moves the surface
+    near direction d_k and nowhere else (approximately)."""
+
+    class config:  # noqa: N801 - mimics DecoderConfig's attribute
+        latent_size = len(DIRECTIONS)
+
+    def forward(self, xyz: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        r = xyz.norm(dim=1).clamp_min(1e-6)
+        unit = xyz / r[:, None]
+        bumps = torch.exp(-((unit[:, None, :] - torch.as_tensor(DIRECTIONS)) ** 2).sum(-1) / 0.3)
+        z = latent if latent.dim() == 2 else latent[None].expand(len(xyz), -1)
+        return r - 0.5 - (bumps * z).sum(dim=1)
+
+
+def _on_sphere(direction: np.ndarray, n: int, spread: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    d = direction + spread * rng.normal(size=(n, 3))
+    return 0.5 * d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def test_jacobians_match_finite_differences() -> None:
+    decoder, z = BumpySphere(), torch.zeros(6)
+    pts = _on_sphere(DIRECTIONS[0], 5, 0.3, 0)
+    sdf, jz, jx = sdf_jacobians(decoder, z, pts)
+    eps = 1e-3
+    for k in range(6):
+        dz = torch.zeros(6)
+        dz[k] = eps
+        fd = (decoder(torch.as_tensor(pts, dtype=torch.float32), z + dz)
+              - decoder(torch.as_tensor(pts, dtype=torch.float32), z - dz)) / (2 * eps)
+        np.testing.assert_allclose(jz[:, k], fd.numpy(), atol=2e-3,
+                                   err_msg=f"d sdf / d z_{k} differs from finite differences")
+    np.testing.assert_allclose(jx, pts / 0.5, atol=1e-4, err_msg="sphere SDF gradient is radial")
+    np.testing.assert_allclose(sdf, 0.0, atol=1e-5)
+
+
+def test_prior_precision_inverts_the_code_covariance() -> None:
+    codes = torch.as_tensor(np.random.default_rng(0).normal(size=(400, 6)) * [1, 2, 3, 1, 1, 1])
+    prec = prior_precision(codes, shrinkage=0.0)
+    cov = torch.cov(codes.double().T)
+    np.testing.assert_allclose((prec @ cov).numpy(), np.eye(6), atol=1e-8)
+    # shrinkage keeps a rank-deficient set invertible
+    assert torch.isfinite(prior_precision(codes[:3], shrinkage=0.1)).all()
+
+
+def test_observing_a_region_makes_it_certain_and_leaves_the_rest_uncertain() -> None:
+    decoder, z = BumpySphere(), torch.zeros(6)
+    prec = torch.eye(6, dtype=torch.float64) / 0.05**2  # prior std 0.05 per code value
+    seen = np.concatenate([_on_sphere(DIRECTIONS[k], 40, 0.15, k) for k in (0, 2, 4)])
+    _, J, _ = sdf_jacobians(decoder, z, seen)
+    sigma = posterior_covariance(prec, J, noise_std=0.005).numpy()
+    std = np.sqrt(np.diag(sigma))
+    assert std[[0, 2, 4]].max() < 0.2 * std[[1, 3, 5]].min(), (
+        f"code values of observed bumps should be far more certain than the rest: {std}")
+
+
+def test_the_best_touch_is_on_an_unobserved_bump() -> None:
+    decoder, z = BumpySphere(), torch.zeros(6)
+    prec = torch.eye(6, dtype=torch.float64) / 0.05**2
+    config = ActiveTouchConfig(proposal_points=4000, candidates=400, patch_radius_m=0.01,
+                               noise_std_m=0.001, max_patch_deviation_m=0.02)
+    seen = np.concatenate([_on_sphere(DIRECTIONS[k], 40, 0.15, k) for k in (0, 1, 2, 3, 4)])
+    points, normals = surface_proposals(decoder, z, config, np.random.default_rng(0))
+    assert len(points) > 100, "proposals should reach the sphere"
+    np.testing.assert_allclose(np.linalg.norm(points, axis=1), 0.5, atol=config.on_surface)
+    np.testing.assert_allclose(normals, points / 0.5, atol=0.02)
+    ranked = rank_touches(decoder, z, prec, seen, points, normals, config, scale_m=0.2)
+    assert np.all(np.diff(ranked.scores) <= 1e-12), "candidates come best first"
+    best = ranked.points[:10] / 0.5
+    assert (best @ DIRECTIONS[5] > 0.8).all(), (
+        f"the 10 best touches should face -z, the one bump nothing observed: {best}")
+    worst = ranked.points[-10:] / 0.5
+    assert (worst @ DIRECTIONS[5] < 0.5).all()
+    assert ranked.surface_std[:10].min() > 5 * np.median(ranked.surface_std[-50:])
+
+
+def test_edges_are_not_suggested() -> None:
+    """A candidate whose tangent disc leaves the surface (a rim) gives a grazing contact."""
+    decoder, z = BumpySphere(), torch.zeros(6)
+    prec = torch.eye(6, dtype=torch.float64)
+    points, normals = _on_sphere(DIRECTIONS[0], 20, 0.3, 1), None
+    normals = points / 0.5
+    config = ActiveTouchConfig(patch_radius_m=0.04, max_patch_deviation_m=0.001)
+    # at scale 0.2 the disc radius is 0.2 normalised: the sphere (radius 0.5) falls 0.02 away
+    ranked = rank_touches(decoder, z, prec, points[:2], points, normals, config, scale_m=0.2)
+    assert len(ranked.points) == 0, "a strongly curved surface is no patch at this radius"
+    ranked = rank_touches(decoder, z, prec, points[:2], points, normals,
+                          dataclasses.replace(config, max_patch_deviation_m=0.01), scale_m=0.2)
+    assert len(ranked.points) == len(points)
+
+
+def test_patch_discs_lie_in_the_tangent_plane() -> None:
+    points = np.array([[0.0, 0.0, 0.5], [0.3, 0.4, 0.0]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.6, 0.8, 0.0]])
+    discs = patch_discs(points, normals, 0.1, 8)
+    assert discs.shape == (2, 8, 3)
+    offsets = discs - points[:, None]
+    np.testing.assert_allclose(np.einsum("cmk,ck->cm", offsets, normals), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(offsets[:, 1:], axis=2), 0.07, atol=1e-12)
+
+
+def test_spread_out_keeps_suggestions_apart() -> None:
+    points = np.array([[0, 0, 0], [0.001, 0, 0], [0.05, 0, 0], [0.051, 0, 0], [0.2, 0, 0.0]])
+    np.testing.assert_array_equal(spread_out(points, 5, 0.01), [0, 2, 4])
+    np.testing.assert_array_equal(spread_out(points, 2, 0.01), [0, 2])
+
+
+def test_config_refuses_nonsense() -> None:
+    for bad in ({"candidates": 0}, {"patch_points": 1}, {"noise_std_m": 0.0},
+                {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0}):
+        with pytest.raises(ValueError):
+            ActiveTouchConfig(**bad)
+
+
+# ------------------------------------------------------------------ the shipped model, real sim
+@pytest.fixture(scope="module")
+def mug_session():
+    from touchsdf_sim.session import SimSession
+
+    session = SimSession("mug:1003", seed=3)
+    yield session
+    session.close()
+
+
+def _random_touches(session, count: int) -> list:
+    touches = []
+    while len(touches) < count:
+        result = session.touch()
+        if result.ok:
+            touches.append(result)
+    return touches
+
+
+def _outward_touch(session):
+    """A random touch on the outside of the object, facing away from its centre, with a patch
+    well above the grazing limit: a target any approach along its normal reaches."""
+    centre = session.placement.pose[:3, 3]
+    return next(t for t in _random_touches(session, 40)
+                if np.dot(t.target_normal, t.target_point - centre)
+                > 0.5 * np.linalg.norm(t.target_point - centre) and t.num_patch_hits > 300)
+
+
+def test_a_guided_touch_finds_a_surface_off_the_suggested_point(mug_session) -> None:
+    """A suggestion is a point on the *predicted* surface; the true one may be a centimetre away.
+    The search distance lets the press start farther out and go deeper."""
+    good = _outward_touch(mug_session)
+    point, normal = good.target_point, good.target_normal
+    outside = point + 0.008 * normal  # the estimate lies 8 mm in front of the true surface
+    plain = mug_session.sampler.touch(None, outside, normal, roll_rad=0.0)
+    assert not plain.ok and "no contact" in plain.skip_reason, plain.skip_reason
+    guided = mug_session.sampler.touch(None, outside, normal, roll_rad=0.0, search_m=0.012)
+    assert guided.ok, guided.skip_reason
+    assert np.linalg.norm(guided.patch_points_world.mean(0) - point) < 0.01
+    inside = point - 0.005 * normal  # the estimate lies 5 mm inside the object
+    assert not mug_session.sampler.touch(None, inside, normal, roll_rad=0.0).ok
+    assert mug_session.sampler.touch(None, inside, normal, roll_rad=0.0, search_m=0.01).ok
+    with pytest.raises(ValueError, match="search_m"):
+        mug_session.sampler.touch(None, point, normal, search_m=float("nan"))
+
+
+def test_touch_suggested_tries_the_next_target_and_counts_why(mug_session) -> None:
+    good = _outward_touch(mug_session)
+    below = np.array([0.4, 0.0, -0.05])  # under the table: the sensor cannot go there
+    before = mug_session.next_touch_id
+    result, reasons = mug_session.touch_suggested(
+        np.stack([below, good.target_point]), np.stack([[0.0, 0.0, 1.0], good.target_normal]),
+        np.array([0.001, 0.001]))
+    assert result is not None and result.ok, reasons
+    assert reasons == {"sensor would go below the support plane": 1}, reasons
+    assert mug_session.next_touch_id == before + 1
+    none, reasons = mug_session.touch_suggested(below[None], np.array([[0.0, 0.0, 1.0]]),
+                                                np.array([0.001]))
+    assert none is None and sum(reasons.values()) == 1
+
+
+def test_suggestions_respect_the_table_and_the_touched_patches(mug_session) -> None:
+    from touchsdf_perception.predictor import PatchPredictor
+    from touchsdf_recon.reconstructor import Reconstructor
+
+    recon = Reconstructor()
+    recon.set_object(mug_session.placement.pose, mug_session.placement.scale)
+    with pytest.raises(ValueError, match="nothing fitted"):
+        recon.suggest_touches()
+    predictor = PatchPredictor("analytic")
+    for touch in _random_touches(mug_session, 4):
+        patch = predictor.predict(touch.penetration_map[None], touch.sensor_pose[None])[0]
+        recon.add_patch(touch.touch_id, patch.points_world, patch.normals_world)
+    recon.fit()
+    cfg = recon.config.active_touch
+    suggestion = recon.suggest_touches(8)
+    assert 1 <= len(suggestion.points) <= 8 and suggestion.num_touches == 4
+    assert np.all(np.diff(suggestion.scores) <= 1e-9), "best first"
+    assert (suggestion.points[:, 2] >= cfg.min_height_m - 1e-9).all()
+    assert (suggestion.normals[:, 2] >= cfg.min_normal_z - 1e-9).all()
+    np.testing.assert_allclose(np.linalg.norm(suggestion.normals, axis=1), 1.0, atol=1e-6)
+    touched = np.concatenate([recon.to_world_told(p.points) for p in recon.patches.values()])
+    gaps = np.linalg.norm(suggestion.points[:, None] - touched[None], axis=2).min(axis=1)
+    assert (gaps > cfg.min_separation_m).all(), f"a suggestion on a touched patch: {gaps}"
+    apart = np.linalg.norm(suggestion.points[:, None] - suggestion.points[None], axis=2)
+    assert (apart[~np.eye(len(apart), dtype=bool)] >= cfg.suggestion_spacing_m - 1e-9).all()
+    # the suggestions lie on the predicted surface, near the true object (within its box)
+    pose, scale = recon.placement()
+    local = (suggestion.points - pose[:3, 3]) @ pose[:3, :3] / scale
+    assert (np.abs(local) <= 1.0).all()
+    assert (suggestion.surface_std_m > 0).all() and suggestion.time_s < 30
+
+
+def test_every_nth_active_touch_can_be_random(mug_session) -> None:
+    saved = mug_session.touch_config, mug_session.next_touch_id
+    try:
+        mug_session.touch_config = dataclasses.replace(saved[0], active_random_every=3)
+        pattern = []
+        for n in range(7):
+            mug_session.next_touch_id = n
+            pattern.append(mug_session.wants_random())
+        assert pattern == [False, False, True, False, False, True, False], pattern
+        mug_session.touch_config = dataclasses.replace(saved[0], active_random_every=0)
+        assert not mug_session.wants_random()
+    finally:
+        mug_session.touch_config, mug_session.next_touch_id = saved
+    from touchsdf_sim.touch import TouchConfig
+
+    with pytest.raises(ValueError, match="active_random_every"):
+        TouchConfig(active_random_every=-1)
+
+
+class Shell(torch.nn.Module):
+    """A hollow ball: wall between radii 0.21 and 0.29 (normalised; 42-58 mm at 0.2 m)."""
+
+    class config:  # noqa: N801
+        latent_size = 1
+
+    def forward(self, xyz: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        return (xyz.norm(dim=1) - 0.25).abs() - 0.04
+
+
+def test_only_presses_that_fit_the_predicted_shape_are_approachable() -> None:
+    """Outside a hollow ball the sensor comes in freely; on its inner wall the sensor body would
+    have to pass through the far wall."""
+    from touchsdf_recon.active_touch import approachable
+
+    config = ActiveTouchConfig()
+    dirs = _on_sphere(DIRECTIONS[4], 10, 0.2, 0) / 0.5
+    outer, inner = 0.29 * dirs, 0.21 * dirs
+    z = torch.zeros(1)
+    assert approachable(Shell(), z, outer, dirs, config, scale_m=0.2).all()
+    assert not approachable(Shell(), z, inner, -dirs, config, scale_m=0.2).any()
