@@ -23,6 +23,9 @@ support:                   # free space the placement implies (lower-bound sampl
 
 training_code_starts: 0    # extra fits per update, each started from one of the training codes
                            # that best explain the samples; the lowest loss wins (0: off)
+cold_restarts: false       # when the touch count has doubled since the last cold start, also fit
+                           # from the mean code and keep the lower loss (a warm chain can stay in
+                           # a shape mode the touches have left behind); known placement only
 
 placement:                 # where the object is (docs/architecture.md, "Placement from touch")
   mode: known              # known: ObjectInfo's pose and scale are the truth (simulation);

@@ -107,11 +107,17 @@ class ReconConfig:
     # mean code): the training codes that best explain the samples, each fitted from there with
     # the warm recipe; the lowest final loss wins. 0 = off (the shipped behaviour).
     training_code_starts: int = 0
+    # A warm-started chain can stay in a shape mode the touches have left behind (a bottle
+    # without its neck after the neck was touched). With cold_restarts, whenever the touch count
+    # has doubled since the last cold start (1, 2, 4, 8, ...), a fit from the mean code runs
+    # beside the warm one and the lower loss wins. Known placement only; off by default.
+    cold_restarts: bool = False
     # known: the told placement (ObjectInfo) is the truth; estimate: fitted with the shape
     placement: PlacementConfig = field(default_factory=PlacementConfig)
     # where to touch next (issue #14): candidate touches scored by the shape's uncertainty
     active_touch: ActiveTouchConfig = field(default_factory=ActiveTouchConfig)
-    live_meshing: MeshingConfig = field(default_factory=lambda: MeshingConfig(resolution=128))
+    live_meshing: MeshingConfig = field(
+        default_factory=lambda: MeshingConfig(resolution=128, coarse_resolution=16))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
     num_threads: int = 2
 
@@ -199,6 +205,7 @@ class Reconstructor:
         self.searched_at = 0
         self.last_placement_fit: PlacementFit | None = None
         self._prior_precision: torch.Tensor | None = None
+        self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
 
     @property
     def estimating(self) -> bool:
@@ -214,7 +221,7 @@ class Reconstructor:
 
     def reset(self) -> None:
         self.patches.clear()
-        self.latent, self.last_fit = None, None
+        self.latent, self.last_fit, self.cold_at = None, None, 0
         self.hypotheses, self.searched_at, self.last_placement_fit = [], 0, None
 
     def up_normalised(self) -> np.ndarray:
@@ -356,6 +363,16 @@ class Reconstructor:
         init = self.latent if (warm_start and self.latent is not None) else None
         result = fit_latent(self.decoder, points, sdf, self.fit_config,
                             mean_latent=self.mean_latent, init_latent=init, lower_bound=bound)
+        n = len(self.patches)
+        if init is None:
+            self.cold_at = n
+        elif self.config.cold_restarts and n >= 2 * self.cold_at:
+            self.cold_at = n
+            cold = fit_latent(self.decoder, points, sdf, self.fit_config,
+                              mean_latent=self.mean_latent, lower_bound=bound)
+            total = result.time_s + cold.time_s  # what the update took, both fits
+            result = cold if cold.loss < result.loss else result
+            result.time_s = total
         for code in self.best_training_codes(points, sdf, self.config.training_code_starts):
             other = fit_latent(self.decoder, points, sdf, self.fit_config,
                                mean_latent=self.mean_latent, init_latent=code, lower_bound=bound)

@@ -1,0 +1,62 @@
+"""cold_restarts: a warm-started chain stuck in the wrong shape mode is replaced by a fit from
+the mean code whenever the touch count has doubled, if that explains the touches better."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+from touchsdf_sim.objects import load_object
+
+
+def _patches(spec: str, count: int, seed: int = 0):
+    import trimesh
+
+    obj = load_object(spec)
+    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+    rng = np.random.default_rng(seed)
+    dense, faces = trimesh.sample.sample_surface(mesh, 40000, seed=seed)
+    normals = mesh.face_normals[faces]
+    for _ in range(count):
+        near = np.flatnonzero(np.linalg.norm(dense - dense[rng.integers(len(dense))], axis=1)
+                              < 0.04)
+        pick = rng.choice(near, 200)
+        yield dense[pick], normals[pick]
+
+
+def test_a_doubled_touch_count_brings_a_cold_fit_and_the_lower_loss_wins() -> None:
+    base = ReconConfig.from_yaml()
+    recon = Reconstructor(dataclasses.replace(base, cold_restarts=True))
+    recon.set_object(np.eye(4), 1.0)  # the normalised frame is the world here
+    stuck = torch.full_like(recon.mean_latent, 0.5)  # far from any shape the touches show
+    losses = {}
+    for i, (points, normals) in enumerate(_patches("bottle:1001", 4)):
+        recon.add_patch(i, points, normals)
+        if i == 0:
+            recon.fit()
+            assert recon.cold_at == 1
+            recon.latent = stuck.clone()  # as if the warm chain had wandered off
+            continue
+        fit = recon.fit()
+        losses[i + 1] = fit.result.loss
+    assert recon.cold_at == 4, "cold fits at 1, 2 and 4 touches"
+    plain = Reconstructor(base)
+    plain.set_object(np.eye(4), 1.0)
+    for i, (points, normals) in enumerate(_patches("bottle:1001", 4)):
+        plain.add_patch(i, points, normals)
+    plain.fit()
+    plain.latent = stuck.clone()
+    plain.fit()  # warm from the stuck code, no restart
+    assert losses[4] < 0.8 * plain.last_fit.result.loss, (
+        f"with restarts {losses[4]:.5f}, stuck warm chain {plain.last_fit.result.loss:.5f}")
+
+
+def test_code_defaults_equal_the_shipped_recon_yaml() -> None:
+    """A recon YAML that names only what it changes (config/ablations/) means the shipped
+    settings plus that change only if the code's defaults are the shipped ones."""
+    code, shipped = ReconConfig(), ReconConfig.from_yaml()
+    differ = [f.name for f in dataclasses.fields(code)
+              if getattr(code, f.name) != getattr(shipped, f.name)]
+    assert not differ, f"ReconConfig defaults differ from config/recon.yaml in {differ}"
