@@ -3,11 +3,12 @@
 
     python tools/active_touch_table.py [--figure docs/figures/active_vs_random.png]
 
-Reads active_<strategy>_<split>.csv (evaluate --strategy random|active --fit-every-touch at
-1/5/10/20 touches, seed 0; commands in tools/regenerate_results.sh, steps active_*) and prints,
-per object set, the mean CD30k and F@1% of each strategy at each touch count over the objects
-both strategies finished, then the issue's two goals: active's touch count that reaches random's
-20-touch mean F@1%, and active's CD30k at 10 touches against random's. The figure has one panel
+Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
+at 1/5/10/20 touches, seed 0; variant "" the shipped fit, "_cold" with cold restarts; commands in
+tools/regenerate_results.sh, steps active_*) and prints, per variant and object set, the mean
+CD30k and F@1% of each strategy at each touch count over the objects both strategies finished,
+then the issue's two goals: active's touch count that reaches random's 20-touch mean F@1%, and
+active's CD30k at 10 touches against random's. The figure has one row per variant and one panel
 per object set and metric, both strategies' mean curves in each.
 """
 
@@ -25,15 +26,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
+VARIANTS = {"": "shipped fit", "_cold": "fit with cold restarts"}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 
 
-def load(split: str) -> dict[str, dict[str, dict[int, dict[str, float]]]]:
+def load(split: str, variant: str = "") -> dict[str, dict[str, dict[int, dict[str, float]]]]:
     """strategy -> object -> touches -> metric values (objects both strategies have)."""
     data: dict = {}
     for strategy in STRATEGIES:
-        path = RESULTS / f"active_{strategy}_{split}.csv"
+        path = RESULTS / f"active_{strategy}_{split}{variant}.csv"
         if not path.is_file():
             raise FileNotFoundError(f"{path} missing (run ONLY=active tools/regenerate_results.sh)")
         table: dict = defaultdict(dict)
@@ -53,60 +55,68 @@ def means(table: dict, metric: str) -> dict[int, float]:
             for n in counts}
 
 
+def report(data: dict, label: str) -> None:
+    """The markdown table of one object set and the two goals."""
+    counts = sorted(means(data["random"], "fscore_1pct"))
+    print(f"\n{label} ({len(data['random'])} objects), mean over objects:\n")
+    print("| strategy | metric | " + " | ".join(f"{n} touches" for n in counts) + " |")
+    print("|---|---|" + "---|" * len(counts))
+    for metric, name in METRICS.items():
+        for strategy in STRATEGIES:
+            m = means(data[strategy], metric)
+            digits = 3 if metric.startswith("fscore") else 5
+            print(f"| {strategy} | {name} | " + " | ".join(f"{m[n]:.{digits}f}" for n in counts)
+                  + " |")
+    rand_f, act_f = means(data["random"], "fscore_1pct"), means(data["active"], "fscore_1pct")
+    rand_cd = means(data["random"], "chamfer_distance_30k")
+    act_cd = means(data["active"], "chamfer_distance_30k")
+    top = max(counts)
+    reach = next((n for n in counts if act_f[n] >= rand_f[top]), None)
+    print(f"\ngoal 1: random's {top}-touch mean F@1% {rand_f[top]:.3f} is reached by active at "
+          + (f"{reach} touches (F@1% {act_f[reach]:.3f})" if reach else "no touch count"))
+    if 10 in counts:
+        below = 100 * (1 - act_cd[10] / rand_cd[10])
+        print(f"goal 2: CD30k at 10 touches, active {act_cd[10]:.5f} vs random "
+              f"{rand_cd[10]:.5f}: active {abs(below):.0f} % {'below' if below >= 0 else 'above'}"
+              " random's (goal: >= 30 % below)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figure", type=Path, default=None, help="write the curves here (PNG)")
     args = parser.parse_args(argv)
-    try:
-        data = {split: load(split) for split in SPLITS}
-    except FileNotFoundError as err:
-        print(f"active_touch_table: error: {err}", file=sys.stderr)
+    found = [v for v in VARIANTS if all((RESULTS / f"active_{s}_{split}{v}.csv").is_file()
+                                        for s in STRATEGIES for split in SPLITS)]
+    if "" not in found:
+        print(f"active_touch_table: error: {RESULTS}/active_*.csv missing (run ONLY=active "
+              "tools/regenerate_results.sh)", file=sys.stderr)
         return 1
-    for split, label in SPLITS.items():
-        n_objects = len(data[split]["random"])
-        counts = sorted(means(data[split]["random"], "fscore_1pct"))
-        print(f"\n{label} ({n_objects} objects), mean over objects:\n")
-        print("| strategy | metric | " + " | ".join(f"{n} touches" for n in counts) + " |")
-        print("|---|---|" + "---|" * len(counts))
-        for metric, name in METRICS.items():
-            for strategy in STRATEGIES:
-                m = means(data[split][strategy], metric)
-                digits = 3 if metric.startswith("fscore") else 5
-                print(f"| {strategy} | {name} | "
-                      + " | ".join(f"{m[n]:.{digits}f}" for n in counts) + " |")
-        rand_f = means(data[split]["random"], "fscore_1pct")
-        act_f = means(data[split]["active"], "fscore_1pct")
-        rand_cd = means(data[split]["random"], "chamfer_distance_30k")
-        act_cd = means(data[split]["active"], "chamfer_distance_30k")
-        top = max(counts)
-        reach = next((n for n in counts if act_f[n] >= rand_f[top]), None)
-        print(f"\ngoal 1: random's {top}-touch mean F@1% {rand_f[top]:.3f} is reached by active at "
-              + (f"{reach} touches (F@1% {act_f[reach]:.3f})" if reach else "no touch count"))
-        if 10 in counts:
-            print(f"goal 2: CD30k at 10 touches, active {act_cd[10]:.5f} vs random "
-                  f"{rand_cd[10]:.5f}: {100 * (1 - act_cd[10] / rand_cd[10]):+.0f} % lower "
-                  "(goal >= 30 %)")
+    every = {v: {split: load(split, v) for split in SPLITS} for v in found}
+    for variant, per_split in every.items():
+        for split, label in SPLITS.items():
+            report(per_split[split], f"{label}, {VARIANTS[variant]}")
     if args.figure:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
-        for i, (split, label) in enumerate(SPLITS.items()):
-            for j, (metric, name) in enumerate(METRICS.items()):
-                ax = axes[2 * i + j]
-                for strategy, style in zip(STRATEGIES, ("o--", "s-"), strict=True):
-                    m = means(data[split][strategy], metric)
-                    ax.plot(list(m), list(m.values()), style, label=strategy)
-                ax.set_xscale("log")
-                if metric.startswith("chamfer"):
-                    ax.set_yscale("log")
-                ax.set_xticks(list(m), [str(n) for n in m])
-                ax.set_xlabel("touches")
-                ax.set_title(f"{label}: {name}")
-                ax.grid(alpha=0.3)
-                ax.legend()
+        fig, axes = plt.subplots(len(every), 4, figsize=(16, 3.6 * len(every)), squeeze=False)
+        for row, (variant, per_split) in enumerate(every.items()):
+            for i, (split, label) in enumerate(SPLITS.items()):
+                for j, (metric, name) in enumerate(METRICS.items()):
+                    ax = axes[row, 2 * i + j]
+                    for strategy, style in zip(STRATEGIES, ("o--", "s-"), strict=True):
+                        m = means(per_split[split][strategy], metric)
+                        ax.plot(list(m), list(m.values()), style, label=strategy)
+                    ax.set_xscale("log")
+                    if metric.startswith("chamfer"):
+                        ax.set_yscale("log")
+                    ax.set_xticks(list(m), [str(n) for n in m])
+                    ax.set_xlabel("touches")
+                    ax.set_title(f"{label}: {name}\n({VARIANTS[variant]})", fontsize=9)
+                    ax.grid(alpha=0.3)
+                    ax.legend()
         fig.tight_layout()
         args.figure.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.figure, dpi=110)

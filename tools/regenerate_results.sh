@@ -12,17 +12,21 @@ mkdir -p runs docs/results docs/figures
 TIMES=runs/regenerate_times.txt
 : > "$TIMES"
 
+RAN=0  # whether the last step ran (keep copies only its outputs)
 timed() {  # timed NAME COMMAND...: run, log the wall time
   local name=$1; shift
+  RAN=0
   if [[ -n "${ONLY:-}" && ! "$name" =~ $ONLY ]]; then echo "== $name: skipped (ONLY)"; return; fi
+  RAN=1
   local t0=$SECONDS
   echo "== $name: $*"
   "$@"
   echo "$name $((SECONDS - t0)) s: $*" >> "$TIMES"
 }
 
-keep() {  # keep SRC DST: copy a result into docs/ (when its step ran)
-  if [[ -f "$1" ]]; then cp "$1" "$2"; fi
+keep() {  # keep SRC DST: copy a result into docs/ when the step before it ran (an older run's
+  # file in runs/ must not overwrite the committed table of a step that was skipped)
+  if [[ "$RAN" == 1 && -f "$1" ]]; then cp "$1" "$2"; fi
 }
 
 TOUCHES="1 5 10 20 40"

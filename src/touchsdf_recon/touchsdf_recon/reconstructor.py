@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -441,10 +442,9 @@ class Reconstructor:
         """The ``count`` most informative next touches on the current fit (active_touch.py).
 
         Candidates lie on the predicted surface at the placement in use, above the table, not
-        approached from below and away from every touched point; the robot judges the rest
-        (its reach). ValueError before the first fit."""
-        import time
-
+        approached from below, away from every touched point, and where a press fits the
+        predicted shape (active_touch.approachable); the robot judges the rest (its reach).
+        ValueError before the first fit."""
         if self.latent is None or not self.patches:
             raise ValueError("nothing fitted yet: no touch to suggest")
         started = time.perf_counter()
