@@ -289,7 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--placement-error", default="0.02,0.2,any,0",
                         metavar="POS_M,SCALE_FRAC,YAW,TILT",
                         help="with --placement estimate: error of the prior sim publishes")
-    parser.add_argument("--strategy", choices=("random", "active"), default="random",
+    from touchsdf_sim.touch import STRATEGIES
+
+    parser.add_argument("--strategy", choices=STRATEGIES, default="random",
                         help="where sim touches: random targets, or active: where recon's shape "
                         "is least certain (its suggest_touch service)")
     add_object_options(parser)

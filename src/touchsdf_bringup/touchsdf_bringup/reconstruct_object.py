@@ -94,12 +94,12 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     """
     from touchsdf_perception.perception_node import shipped_model_dir
     from touchsdf_perception.predictor import PatchPredictor
-    from touchsdf_recon.active_touch import STRATEGIES
     from touchsdf_recon.meshing import normalised_vertices, transform_vertices
     from touchsdf_recon.metrics import mesh_metrics
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.objects import load_object, rotate_object
     from touchsdf_sim.session import SimSession, skip_cause
+    from touchsdf_sim.touch import STRATEGIES
     from tqdm import tqdm
 
     if strategy not in STRATEGIES:
@@ -263,7 +263,9 @@ def add_placement_options(parser: argparse.ArgumentParser) -> None:
 
 def add_strategy_options(parser: argparse.ArgumentParser) -> None:
     """--strategy and --fit-every-touch (reconstruct_object, evaluate)."""
-    parser.add_argument("--strategy", choices=("random", "active"), default="random",
+    from touchsdf_sim.touch import STRATEGIES
+
+    parser.add_argument("--strategy", choices=STRATEGIES, default="random",
                         help="where to touch: random targets (TouchSDF's), or active: where the "
                         "fitted shape is least certain (recon's suggestions, fitting after "
                         "every touch)")

@@ -66,9 +66,8 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   suggestion_spacing_m: 0.015   # suggestions at least this far apart
   sensor_radius_m: 0.02    # the press must fit the predicted shape: the sensor centre, from
   body_length_m: 0.07      # contact to the body's end, keeps approach_clearance x the radius
-  approach_samples: 8      # from the surface (8 samples; the SDF saturates at sdf_clamp), and
-  approach_clearance: 0.8  # points 1 mm under the patch disc are inside (not a rim)
-  sdf_clamp: 0.1
+  approach_samples: 8      # from the surface (8 samples; the SDF saturates at the fit's clamp),
+  approach_clearance: 0.8  # and points 1 mm under the patch disc are inside (not a rim)
   min_separation_m: 0.01   # from every touched point
   min_height_m: 0.02       # above the table (lower side touches put the sensor into it)
   min_normal_z: -0.2       # outward normal's world z at least this (no touch from below)

@@ -16,7 +16,8 @@ A touch observes a patch, not a point. The candidate touches are points on the p
 information of observing its patch (a disc of ``patch_radius_m`` in its tangent plane),
 0.5 logdet(I + G Sigma G^T / noise^2) nats, so a patch of points that all say the same thing
 counts once. Reachability is the robot's to judge; here only what any arm on a table needs:
-above the table, not approached from below, not on a touched patch.
+above the table, not approached from below, not on a touched patch, and a press that fits the
+predicted shape (approachable()).
 
 Everything is in the normalised frame of the fitted shape except the ``_m`` fields (metres),
 which the caller converts with the placement's scale. No rclpy.
@@ -29,8 +30,6 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
-
-STRATEGIES = ("random", "active")
 
 
 @dataclass(frozen=True)
@@ -51,12 +50,12 @@ class ActiveTouchConfig:
     suggestion_spacing_m: float = 0.015  # suggestions at least this far apart
     # The press must fit the predicted shape (approachable()): the sensor centre, from contact
     # to body_length_m behind, keeps approach_clearance x sensor_radius_m from the surface (the
-    # decoder's SDF saturates at sdf_clamp, 0.1 = 20 mm at 0.2 m), and the patch is held up.
+    # decoder's SDF saturates at the fit's clamp, 0.1 = 20 mm at 0.2 m), and the patch is held
+    # up.
     sensor_radius_m: float = 0.02  # the TacTip skin radius
     body_length_m: float = 0.07  # the sensor body behind the skin
     approach_samples: int = 8
     approach_clearance: float = 0.8
-    sdf_clamp: float = 0.1  # the decoder's training clamp (normalised)
     min_separation_m: float = 0.01  # from every touched point (metres)
     min_height_m: float = 0.02  # above the table (metres): the sensor radius, lower side
     # touches would put the sensor into the table
@@ -72,7 +71,7 @@ class ActiveTouchConfig:
             raise ValueError("active_touch.patch_points must be >= 2 (a centre and a ring)")
         for name in ("near_surface", "on_surface", "noise_std_m", "patch_radius_m",
                      "max_patch_deviation_m", "suggestion_spacing_m", "sensor_radius_m",
-                     "approach_clearance", "sdf_clamp"):
+                     "approach_clearance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"active_touch.{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.prior_shrinkage <= 1:
@@ -80,7 +79,8 @@ class ActiveTouchConfig:
         if not -1 <= self.min_normal_z <= 1:
             raise ValueError("active_touch.min_normal_z must be in [-1, 1]")
         if self.projection_steps < 0 or self.min_separation_m < 0 or self.body_length_m < 0:
-            raise ValueError("active_touch.projection_steps and min_separation_m must be >= 0")
+            raise ValueError("active_touch.projection_steps, min_separation_m and body_length_m "
+                             "must be >= 0")
 
 
 @dataclass
@@ -147,7 +147,7 @@ def surface_proposals(decoder: torch.nn.Module, latent: torch.Tensor, config: Ac
         sdf = decoder(torch.as_tensor(pts), z).numpy()
     pts = pts[np.abs(sdf) < config.near_surface]
     grad = np.zeros_like(pts)
-    for _ in range(config.projection_steps + 1):
+    for step in range(config.projection_steps + 1):
         if not len(pts):
             break
         x = torch.as_tensor(pts).requires_grad_(True)
@@ -155,10 +155,10 @@ def surface_proposals(decoder: torch.nn.Module, latent: torch.Tensor, config: Ac
             out = decoder(x, z)
             (g,) = torch.autograd.grad(out.sum(), (x,))
         sdf, grad = out.detach().numpy(), g.numpy()
-        if _ == config.projection_steps:
+        if step == config.projection_steps:
             break
-        step = sdf / np.maximum((grad**2).sum(axis=1), 1e-8)
-        pts = np.clip(pts - step[:, None] * grad, -1.0, 1.0).astype(np.float32)
+        newton = sdf / np.maximum((grad**2).sum(axis=1), 1e-8)
+        pts = np.clip(pts - newton[:, None] * grad, -1.0, 1.0).astype(np.float32)
     if not len(pts):
         return np.zeros((0, 3)), np.zeros((0, 3))
     norm = np.linalg.norm(grad, axis=1)
@@ -229,12 +229,14 @@ def spread_out(points: np.ndarray, count: int, spacing: float) -> np.ndarray:
 
 
 def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray,
-                 normals: np.ndarray, config: ActiveTouchConfig, scale_m: float) -> np.ndarray:
+                 normals: np.ndarray, config: ActiveTouchConfig, scale_m: float,
+                 clamp: float = 0.1) -> np.ndarray:
     """Mask of candidates the sensor can press along their normal on the predicted shape: its
     centre, from contact (``sensor_radius_m`` out) to ``body_length_m`` behind, stays
     ``approach_clearance`` x its radius from the predicted surface (else the body enters the
     object: inside a mug, under a handle), and the surface holds up the whole patch (points
-    1 mm under its disc are inside; on a rim they are not, and the contact grazes)."""
+    1 mm under its disc are inside; on a rim they are not, and the contact grazes). ``clamp``:
+    the decoder's SDF clamp (the fit recipe's), beyond which its SDF says only "far"."""
     if not len(points):
         return np.zeros(0, bool)
     radius = config.sensor_radius_m / scale_m
@@ -248,7 +250,7 @@ def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndar
     on_axis = sdf[: axis.shape[0] * axis.shape[1]].reshape(axis.shape[:2])
     below = sdf[axis.shape[0] * axis.shape[1]:].reshape(under.shape[:2])
     beyond = np.abs(axis).max(axis=2) > 1.0  # outside the box nothing is predicted
-    clear = (on_axis >= config.approach_clearance * min(radius, config.sdf_clamp)) | beyond
+    clear = (on_axis >= config.approach_clearance * min(radius, clamp)) | beyond
     return clear.all(axis=1) & (below < 0).all(axis=1)
 
 

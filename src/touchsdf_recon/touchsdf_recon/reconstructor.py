@@ -470,7 +470,7 @@ class Reconstructor:
         if len(keep) > 2 * cfg.candidates:
             keep = np.sort(rng.choice(keep, 2 * cfg.candidates, replace=False))
         keep = keep[approachable(self.decoder, self.latent, points[keep], normals[keep], cfg,
-                                 scale)]
+                                 scale, self.fit_config.clamp)]
         if len(keep) > cfg.candidates:
             keep = np.sort(rng.choice(keep, cfg.candidates, replace=False))
         ranked: TouchCandidates = rank_touches(

@@ -36,6 +36,7 @@ from touchsdf_msgs.srv import LoadObject, SuggestTouch, Touch
 from touchsdf_sim.objects import with_up_axis
 from touchsdf_sim.placement_prior import PlacementError, told_placement
 from touchsdf_sim.session import ARM_PRESETS, SCALE_RANGE_M, SimSession
+from touchsdf_sim.touch import STRATEGIES
 from touchsdf_sim.touch_dataset import write_json
 
 TABLE_Z_M = 0.0  # the scene's table plane (scene.py)
@@ -132,8 +133,8 @@ class SimNode(Node):
                              f"{self.placement_mode!r}")
         self.placement_error = PlacementError.parse(g("placement_error").value)
         self.strategy = g("strategy").value
-        if self.strategy not in ("random", "active"):
-            raise ValueError(f"parameter strategy must be 'random' or 'active', got "
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got "
                              f"{self.strategy!r}")
         self.session = SimSession(
             with_up_axis(g("object").value, self.up_axis), seed=g("seed").value,

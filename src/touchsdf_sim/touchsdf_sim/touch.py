@@ -31,6 +31,8 @@ from touchsdf_sim.scene import Scene
 from touchsdf_sim.sim_config import from_mapping, load_yaml, shipped_config_path
 
 SAMPLING_MODES = ("whole_surface", "accessible")
+#: Where exploration touches: random targets (TouchSDF's) or recon's suggestions (active touch).
+STRATEGIES = ("random", "active")
 ROLL_MODES = ("random", "fixed")
 
 
