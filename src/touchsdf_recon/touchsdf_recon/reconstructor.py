@@ -358,23 +358,22 @@ class Reconstructor:
         if self.estimating:
             return self._fit_placement(points, sdf, bound, warm_start)
         init = self.latent if (warm_start and self.latent is not None) else None
-        result = fit_latent(self.decoder, points, sdf, self.fit_config,
-                            mean_latent=self.mean_latent, init_latent=init, lower_bound=bound)
         n = len(self.patches)
-        if init is None:
-            self.cold_at = n
-        elif self.config.cold_restarts and n >= 2 * self.cold_at:
-            self.cold_at = n
-            cold = fit_latent(self.decoder, points, sdf, self.fit_config,
-                              mean_latent=self.mean_latent, lower_bound=bound)
-            total = result.time_s + cold.time_s  # what the update took, both fits
-            result = cold if cold.loss < result.loss else result
-            result.time_s = total
-        for code in self.best_training_codes(points, sdf, self.config.training_code_starts):
-            other = fit_latent(self.decoder, points, sdf, self.fit_config,
-                               mean_latent=self.mean_latent, init_latent=code, lower_bound=bound)
-            if other.loss < result.loss:
-                result = other
+        fits = []
+        if init is not None:
+            fits.append(fit_latent(self.decoder, points, sdf, self.fit_config,
+                                   mean_latent=self.mean_latent, init_latent=init,
+                                   lower_bound=bound))
+        if init is None or (self.config.cold_restarts and n >= 2 * self.cold_at):
+            self.cold_at = n  # a cold start: the mean code and the best training codes
+            fits.append(fit_latent(self.decoder, points, sdf, self.fit_config,
+                                   mean_latent=self.mean_latent, lower_bound=bound))
+            for code in self.best_training_codes(points, sdf, self.config.training_code_starts):
+                fits.append(fit_latent(self.decoder, points, sdf, self.fit_config,
+                                       mean_latent=self.mean_latent, init_latent=code,
+                                       lower_bound=bound))
+        result = min(fits, key=lambda f: f.loss)
+        result.time_s = sum(f.time_s for f in fits)  # what the update took, every start
         self.latent = result.latent
         self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
         return self.last_fit
@@ -415,11 +414,13 @@ class Reconstructor:
         p = torch.as_tensor(points[pick], dtype=torch.float32)
         s = torch.as_tensor(sdf[pick], dtype=torch.float32)
         clamp = self.fit_config.clamp
+        losses = []
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
                                              enabled=self.fit_config.bf16):
-            losses = [float(clamped_l1(self.decoder(p, z), s, clamp))
-                      for z in self.training_latents]
-        order = np.argsort(losses)[:k]
+            for codes in self.training_latents.split(32):  # batched passes, 32 codes each
+                pred = self.decoder(p.expand(len(codes), -1, -1), codes)
+                losses += [float(clamped_l1(row, s, clamp)) for row in pred]
+        order = np.argsort(losses, kind="stable")[:k]
         return [self.training_latents[i].clone() for i in order]
 
     def mesh(self, resolution: int | None = None, final: bool = False) -> MeshResult:
