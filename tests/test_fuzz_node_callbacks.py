@@ -29,14 +29,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import touchsdf_msgs_py as tm
 from hypothesis import HealthCheck, assume, event, example, given, settings
 from hypothesis import strategies as st
+from sensor_msgs.msg import Image, PointCloud2, PointField
 
-tm = pytest.importorskip("touchsdf_msgs_py", reason="needs the colcon install (source env.sh)")
-from sensor_msgs.msg import Image, PointCloud2, PointField  # noqa: E402
-
-from touchsdf_msgs.msg import LocalSurface, ObjectInfo, TactileContact  # noqa: E402
-from touchsdf_msgs.srv import LoadObject, SuggestTouch, Touch  # noqa: E402
+from touchsdf_msgs.msg import LocalSurface, ObjectInfo, TactileContact
+from touchsdf_msgs.srv import LoadObject, SuggestTouch, Touch
 
 NAN, INF = math.nan, math.inf
 CAUSE = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -112,8 +111,8 @@ def perception(ros):
 
 @pytest.fixture(scope="module")
 def recon(ros):
-    """recon_node without its fit worker: the test moves queued patches into the reconstructor
-    with _absorb() (what the worker does), so no fit runs per accepted fuzz patch."""
+    """recon_node without its fit worker: the tests move queued patches into the reconstructor
+    with session.absorb() (what the worker does), so no fit runs per accepted fuzz patch."""
     from touchsdf_recon.recon_node import ReconNode
 
     node = ReconNode()
@@ -351,47 +350,51 @@ def assert_usable_contact(node, msg) -> None:
 
 
 PERCEPTION_WORKER_CAUSES = frozenset({"inference_error", "empty_patch"})
-perception_accepted: list[tuple[str, int]] = []
 
 
-@settings(max_examples=250, **FUZZ)
-@given(case=contacts())
-# regressions: the inference thread died publishing these patches (float32 overflow to inf)
-@example(case=contact_case("penetration 3e38 m", pixel=3e38))
-@example(case=contact_case("sensor 1e300 m away", position=(1e300, 0.0, 0.2)))
-def test_perception_on_contact_accepts_or_counts_each_contact(perception, case):
+def test_perception_accepts_or_counts_each_contact_and_still_processes_a_good_one(perception):
+    """Each fuzzed contact is queued or counted under one cause; then the worker has processed
+    every accepted one and a known-good contact is still published."""
     node = perception
-    msg = case.msg
-    assign_touch_id(case, [t for o, t in perception_accepted if o == msg.object_id])
-    received, before, seen = node.health.counts["received"], rejections(node), len(node._seen)
-    node._on_contact(msg)
-    assert node.health.counts["received"] == received + 1
-    causes = new_causes(before, rejections(node), PERCEPTION_WORKER_CAUSES)
-    accepted = len(node._seen) > seen
-    outcome(causes, "queued")
-    if accepted:
-        assert not causes, f"queued and rejected ({dict(causes)})"
-        assert_usable_contact(node, msg)
-        perception_accepted.append((msg.object_id, msg.touch_id))
-    else:
-        assert_one_named_cause(causes, case)
-    assert node._worker.is_alive(), "the inference thread died (see the thread exception warning)"
+    accepted_touches: list[tuple[str, int]] = []
 
+    @settings(max_examples=250, **FUZZ)
+    @given(case=contacts())
+    # regressions: the inference thread died publishing these patches (float32 overflow to inf)
+    @example(case=contact_case("penetration 3e38 m", pixel=3e38))
+    @example(case=contact_case("sensor 1e300 m away", position=(1e300, 0.0, 0.2)))
+    def fuzz(case):
+        msg = case.msg
+        assign_touch_id(case, [t for o, t in accepted_touches if o == msg.object_id])
+        received, before = node.health.counts["received"], rejections(node)
+        was = node.accepted(msg.object_id, msg.touch_id)
+        node._on_contact(msg)
+        assert node.health.counts["received"] == received + 1
+        causes = new_causes(before, rejections(node), PERCEPTION_WORKER_CAUSES)
+        accepted = node.accepted(msg.object_id, msg.touch_id) and not was
+        outcome(causes, "queued")
+        if accepted:
+            assert not causes, f"queued and rejected ({dict(causes)})"
+            assert_usable_contact(node, msg)
+            accepted_touches.append((msg.object_id, msg.touch_id))
+        else:
+            assert_one_named_cause(causes, case)
+        assert node.worker.is_alive(), ("the inference thread died (see the thread exception "
+                                        "warning)")
 
-def test_perception_still_processes_a_good_contact_after_the_fuzzing(perception):
-    node = perception
+    published_before = node.health.counts["published"]
+    fuzz()
 
     def settled() -> bool:
-        with node._cv:
-            queued = len(node._queue)
-        done = (node.health.counts["published"] + node.health.rejected["empty_patch"]
-                + node.health.rejected["inference_error"] + node.health.rejected["publish_error"])
-        return queued == 0 and done >= len(set(perception_accepted))
+        done = (node.health.counts["published"] - published_before
+                + node.health.rejected["empty_patch"] + node.health.rejected["inference_error"]
+                + node.health.rejected["publish_error"])
+        return node.queue_depth() == 0 and done >= len(set(accepted_touches))
 
     deadline = time.monotonic() + 60
-    while not settled() and time.monotonic() < deadline and node._worker.is_alive():
+    while not settled() and time.monotonic() < deadline and node.worker.is_alive():
         time.sleep(0.05)
-    assert node._worker.is_alive(), (
+    assert node.worker.is_alive(), (
         "the inference thread died on a contact the callback accepted (see the thread exception "
         "warning): the callback must reject what inference or publishing cannot handle")
     assert settled(), "the inference worker did not process the accepted contacts"
@@ -587,14 +590,13 @@ def patch_case(notes: str, column: int, value: float) -> Case:
 
 
 def absorb(node) -> int:
-    with node._state:
-        return node._absorb()
+    return node.session.absorb()  # what the fit worker does with the queue
 
 
 def ensure_object(node, msg: ObjectInfo) -> None:
     before = node.health.counts["objects"] + node.health.counts["objects_repeated"]
     node._on_object(msg)
-    assert node.object is not None and node.object.object_id == msg.object_id
+    assert node.session.object is not None and node.session.object.object_id == msg.object_id
     assert node.health.counts["objects"] + node.health.counts["objects_repeated"] == before + 1, \
         node.health.last_error
 
@@ -607,37 +609,53 @@ def assert_usable_patch(node, touch_id: int) -> None:
     assert np.abs(stored.points).max() <= node.recon.config.patches.box_half_extent
 
 
-@settings(max_examples=250, **FUZZ)
-@given(case=patches())
-# regression: a NaN in the (optional) sdf field passed _on_patch and raised in _absorb
-@example(case=patch_case("sdf NaN", 6, NAN))
-def test_recon_on_patch_and_absorb_accept_or_count_each_patch(recon, case):
+def test_recon_accepts_or_counts_each_patch_and_still_reconstructs(recon, mesh_files):
+    """Each fuzzed patch is queued and stored, or counted under one cause (in the callback or
+    when the worker absorbs it); then good patches of a new object still make a reconstruction
+    with a mesh and a CD."""
     node = recon
-    msg = case.msg
-    ensure_object(node, good_object_info())
-    assign_touch_id(case, list(node.recon.patches))
-    received, before = node.health.counts["received"], rejections(node)
-    with node._cv:
-        queued = len(node._incoming)
-    node._on_patch(msg)
-    assert node.health.counts["received"] == received + 1
-    causes = new_causes(before, rejections(node))
-    with node._cv:
-        queued_now = len(node._incoming)
-    assert (queued_now == queued + 1) != bool(causes), dict(causes)
-    stored = set(node.recon.patches)
-    added = absorb(node)  # what the fit worker does with the queue
-    causes = new_causes(before, rejections(node))
-    assert "absorb_error" not in causes, (
-        f"an accepted patch failed in the worker ({node.health.last_error}): _on_patch must "
-        "reject what the reconstructor cannot take")
-    outcome(causes, "stored")
-    if added:
-        assert added == 1 and not causes, f"stored and rejected ({dict(causes)})"
-        assert set(node.recon.patches) - stored == {msg.touch_id}
-        assert_usable_patch(node, msg.touch_id)
-    else:
-        assert_one_named_cause(causes, case)
+
+    @settings(max_examples=250, **FUZZ)
+    @given(case=patches())
+    # regression: a NaN in the (optional) sdf field passed _on_patch and raised in the worker
+    @example(case=patch_case("sdf NaN", 6, NAN))
+    def fuzz(case):
+        msg = case.msg
+        ensure_object(node, good_object_info())
+        assign_touch_id(case, list(node.recon.patches))
+        received, before = node.health.counts["received"], rejections(node)
+        queued = node.session.queued()
+        node._on_patch(msg)
+        assert node.health.counts["received"] == received + 1
+        causes = new_causes(before, rejections(node))
+        assert (node.session.queued() == queued + 1) != bool(causes), dict(causes)
+        stored = set(node.recon.patches)
+        added = absorb(node)
+        causes = new_causes(before, rejections(node))
+        assert "absorb_error" not in causes, (
+            f"an accepted patch failed in the worker ({node.health.last_error}): _on_patch must "
+            "reject what the reconstructor cannot take")
+        outcome(causes, "stored")
+        if added:
+            assert added == 1 and not causes, f"stored and rejected ({dict(causes)})"
+            assert set(node.recon.patches) - stored == {msg.touch_id}
+            assert_usable_patch(node, msg.touch_id)
+        else:
+            assert_one_named_cause(causes, case)
+
+    fuzz()
+    ensure_object(node, good_object_info(mesh_files["good"].as_uri(), object_id="fuzz:final"))
+    assert node.session.object.mesh_uri == mesh_files["good"].as_uri()
+    assert node.session.ground_truth is not None
+    before = rejections(node)
+    ids = [next(_fresh_ids) for _ in range(3)]
+    for touch_id in ids:
+        node._on_patch(good_patch(touch_id, object_id="fuzz:final"))
+    assert absorb(node) == 3 and not new_causes(before, rejections(node)), node.health.last_error
+    assert node.session.update(refit=True) is not None
+    msg = node.last_published
+    assert msg.num_touches == len(node.recon.patches) >= 3 and set(ids) <= set(msg.touch_ids)
+    assert len(msg.mesh.triangles) > 0 and math.isfinite(msg.chamfer_distance)
 
 
 @st.composite
@@ -705,14 +723,15 @@ def test_recon_on_object_accepts_or_counts_each_object(recon, mesh_files):
         assert node.health.counts["objects_repeated"] == repeated
         outcome(causes, "accepted" + (" without the refused ground truth" if refused else
                                       " with ground truth" if new and msg.mesh_uri else ""))
-        if outside_the_cache(msg.mesh_uri) and not causes:  # any other fault of the message is rejected first
-            assert refused == 1 and node.ground_truth is None, (
+        if outside_the_cache(msg.mesh_uri) and not causes:  # any other fault is rejected first
+            assert refused == 1 and node.session.ground_truth is None, (
                 f"{msg.mesh_uri!r} lies outside the cache: its ground truth must be refused")
         if new:
             assert new == 1 and not causes, f"accepted and rejected ({dict(causes)})"
-            assert node.object is msg
+            assert (node.session.object.object_id, node.session.object.mesh_uri) == (
+                msg.object_id, msg.mesh_uri)
             if msg.mesh_uri and not refused:  # a usable ground truth, or the object is refused
-                vertices, faces = node.ground_truth
+                vertices, faces = node.session.ground_truth
                 assert len(faces) > 0 and np.isfinite(vertices).all(), msg.mesh_uri
                 assert faces.min() >= 0 and faces.max() < len(vertices)
         else:
@@ -725,27 +744,13 @@ def test_a_repeated_object_keeps_its_touches_and_takes_a_new_ground_truth(recon,
     node = recon
     ensure_object(node, good_object_info(object_id="fuzz:other"))
     ensure_object(node, good_object_info())  # a new session of the patches' object, no truth
-    assert node.ground_truth is None
+    assert node.session.ground_truth is None
     node._on_patch(good_patch(1))
     absorb(node)
     assert 1 in node.recon.patches, node.health.last_error
     node._on_object(good_object_info(mesh_files["good"].as_uri()))
-    assert node.ground_truth is not None, "the repeat's ground truth must be taken"
+    assert node.session.ground_truth is not None, "the repeat's ground truth must be taken"
     assert 1 in node.recon.patches, "a repeated placement must keep the session's touches"
-
-
-def test_recon_still_reconstructs_from_good_patches_after_the_fuzzing(recon, mesh_files):
-    node = recon
-    ensure_object(node, good_object_info(mesh_files["good"].as_uri(), object_id="fuzz:final"))
-    assert node.object.mesh_uri == mesh_files["good"].as_uri() and node.ground_truth is not None
-    before = rejections(node)
-    ids = [next(_fresh_ids) for _ in range(3)]
-    for touch_id in ids:
-        node._on_patch(good_patch(touch_id, object_id="fuzz:final"))
-    assert absorb(node) == 3 and not new_causes(before, rejections(node)), node.health.last_error
-    msg = node._fit_and_publish()
-    assert msg.num_touches == len(node.recon.patches) >= 3 and set(ids) <= set(msg.touch_ids)
-    assert len(msg.mesh.triangles) > 0 and math.isfinite(msg.chamfer_distance)
 
 
 @settings(max_examples=40, **FUZZ)
@@ -754,16 +759,15 @@ def test_recon_answers_every_suggest_touch_request(recon, mesh_files, max_candid
                                                    min_touches):
     """Whatever is asked, recon answers at once: candidates from its last fit, or why not."""
     node = recon
-    if node.suggestion is None:  # the fit of the test above, or a fresh one
+    if node.session.suggestion is None:  # a fit of an earlier test, or a fresh one
         ensure_object(node, good_object_info(mesh_files["good"].as_uri(), object_id="fuzz:final"))
         for _ in range(2):
             node._on_patch(good_patch(next(_fresh_ids), object_id="fuzz:final"))
-        absorb(node)
-        node._fit_and_publish()
-    assert node.suggestion is not None, node.health.last_error
+        node.session.update()
+    assert node.session.suggestion is not None, node.health.last_error
     request = SuggestTouch.Request(max_candidates=max_candidates, min_touches=min_touches)
     response = node._on_suggest_touch(request, SuggestTouch.Response())
-    have = node.suggestion.num_touches
+    have = node.session.suggestion.num_touches
     if min_touches > have:
         assert not response.success and "ask again" in response.message
         return
@@ -928,7 +932,9 @@ def load_case(spec: str, scale: float = 0.0, position=None) -> Case:
     return Case(request, frozenset({"spec"}), [f"{spec[:20]!r} scale {scale} at {position}"])
 
 
-def test_sim_load_object_service_answers_or_counts_each_request(sim, mesh_files):
+def test_sim_load_object_service_answers_or_counts_each_request_and_still_works(sim, mesh_files):
+    """Each fuzzed load is answered (loaded) or refused under one cause, keeping the old object;
+    then a moved load, a default-pose load and a touch still work."""
     @settings(max_examples=60, **FUZZ)
     @given(case=load_requests(mesh_files))
     # regressions: OSError (name too long) escaped; a 1e300 scale loaded and every later touch
@@ -957,9 +963,7 @@ def test_sim_load_object_service_answers_or_counts_each_request(sim, mesh_files)
             assert node.session.placement is placement, "a refused load keeps the old object"
 
     fuzz()
-
-
-def test_sim_still_loads_and_touches_after_the_fuzzing(sim):
+    # after the fuzzing the node still loads and touches
     node = sim
     moved = LoadObject.Request(object_spec="mug:1003", scale=0.05, use_default_pose=False)
     moved.pose.position.x, moved.pose.position.y = 1.9, -1.9
@@ -1043,36 +1047,6 @@ def driver_frames(draw) -> Case:
     return Case((pose, image), faults, notes)
 
 
-@settings(max_examples=200, **FUZZ)
-@given(case=driver_frames())
-def test_bridge_accepts_or_counts_each_driver_frame(bridge, case):
-    """Every frame is taken in (to a touch or as a frame without contact), left waiting for
-    its pose, or dropped with exactly one named cause; the node keeps serving."""
-    node = bridge
-    pose, image = case.msg
-    before = rejections(node)
-    received = node.health.counts["received"]
-    handled = (node.health.counts["frames_without_contact"], node.health.counts["published"],
-               node.episodes.best)
-    pending = len(node.pending)
-    node._on_pose(pose)
-    node._on_image(image)
-    node._drain_pending(time.monotonic() + 10.0)  # nothing waits longer than pose_wait_s
-    assert node.health.counts["received"] == received + 1
-    causes = new_causes(before, rejections(node))
-    taken = (node.health.counts["frames_without_contact"], node.health.counts["published"],
-             node.episodes.best) != handled
-    outcome(causes, "taken in" if taken else "no cause")
-    pose_bad = bool(case.faults & {"frame", "position", "orientation"})
-    if taken:
-        assert sum(causes.values()) <= int(pose_bad), f"taken in and rejected ({dict(causes)})"
-    else:
-        assert causes, f"{case}: neither taken in nor counted as dropped"
-        assert all(CAUSE.match(c) for c in causes), f"{case}: cause names {list(causes)}"
-        assert sum(causes.values()) <= 2, f"{case}: rejections {dict(causes)}"
-    assert len(node.pending) <= pending + 1 and not node.pending, "a frame is still waiting"
-
-
 def press_and_release(node) -> None:
     """Three pressed frames of a 30 Hz stream and one released, each with its pose."""
     from geometry_msgs.msg import PoseStamped
@@ -1094,8 +1068,39 @@ def press_and_release(node) -> None:
         assert not new_causes(before, rejections(node)), node.health.last_error
 
 
-def test_bridge_still_turns_good_frames_into_a_touch_after_the_fuzzing(bridge):
+def test_bridge_accepts_or_counts_each_driver_frame_and_still_makes_touches(bridge):
+    """Every frame is taken in (to a touch or as a frame without contact), left waiting for
+    its pose, or dropped with exactly one named cause; afterwards good frames still make a
+    touch."""
     node = bridge
+
+    @settings(max_examples=200, **FUZZ)
+    @given(case=driver_frames())
+    def fuzz(case):
+        pose, image = case.msg
+        before = rejections(node)
+        received = node.health.counts["received"]
+        handled = (node.health.counts["frames_without_contact"], node.health.counts["published"],
+                   node.episodes.best)
+        pending = len(node.pending)
+        node._on_pose(pose)
+        node._on_image(image)
+        node._drain_pending(time.monotonic() + 10.0)  # nothing waits longer than pose_wait_s
+        assert node.health.counts["received"] == received + 1
+        causes = new_causes(before, rejections(node))
+        taken = (node.health.counts["frames_without_contact"], node.health.counts["published"],
+                 node.episodes.best) != handled
+        outcome(causes, "taken in" if taken else "no cause")
+        pose_bad = bool(case.faults & {"frame", "position", "orientation"})
+        if taken:
+            assert sum(causes.values()) <= int(pose_bad), f"taken in and rejected ({dict(causes)})"
+        else:
+            assert causes, f"{case}: neither taken in nor counted as dropped"
+            assert all(CAUSE.match(c) for c in causes), f"{case}: cause names {list(causes)}"
+            assert sum(causes.values()) <= 2, f"{case}: rejections {dict(causes)}"
+        assert len(node.pending) <= pending + 1 and not node.pending, "a frame is still waiting"
+
+    fuzz()
     node.episodes.take()
     published = node.health.counts["published"]
     press_and_release(node)

@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>touchsdf_msgs</exec_depend>
   <exec_depend>touchsdf_common</exec_depend>
+  <exec_depend>touchsdf_objects</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

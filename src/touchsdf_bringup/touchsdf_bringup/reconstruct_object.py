@@ -292,6 +292,14 @@ def add_sensor_options(parser: argparse.ArgumentParser) -> None:
                         "their contact region first")
 
 
+def add_session_options(parser: argparse.ArgumentParser) -> None:
+    """The options reconstruct_object and evaluate share: placement, strategy, sensor, object."""
+    add_placement_options(parser)
+    add_strategy_options(parser)
+    add_sensor_options(parser)
+    add_object_options(parser)
+
+
 def image_noise_m(args: argparse.Namespace) -> float:
     """--image-noise-mm in metres; ValueError outside 0..5 mm."""
     if not (math.isfinite(args.image_noise_mm) and 0.0 <= args.image_noise_mm <= 5.0):
@@ -362,10 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rotation", default="none",
                         help="AXIS:DEG: turn the object about its normalised x, y or z axis "
                         "(the reconstruction still assumes the canonical pose)")
-    add_placement_options(parser)
-    add_strategy_options(parser)
-    add_sensor_options(parser)
-    add_object_options(parser)
+    add_session_options(parser)
     args = parser.parse_args(argv)
     try:
         noise_m = image_noise_m(args)

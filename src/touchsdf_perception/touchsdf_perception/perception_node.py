@@ -1,14 +1,14 @@
 """perception_node: TactileContact in, LocalSurface (world-frame points + normals) out.
 
-The subscription callback only validates and queues; a worker thread runs the predictor, taking
-everything queued (up to max_batch) in one batch when a backlog forms. Bad contacts are counted per
+The subscription callback only validates and queues; a worker thread (touchsdf_common.worker, the
+scaffold recon_node's fit worker uses too) runs the predictor, taking everything queued (up to
+max_batch) in one batch when a backlog forms. Bad contacts are counted per
 cause, logged once per cause and dropped; the node keeps serving.
 """
 
 from __future__ import annotations
 
 import sys
-import threading
 import time
 from collections import deque
 
@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.node import Node
+from touchsdf_common.worker import QueueWorker
 from touchsdf_msgs_py import array_to_pointcloud2, image_to_array, pose_to_matrix
 from touchsdf_msgs_py import topics as contract
 from touchsdf_msgs_py.node_health import NodeHealth
@@ -108,12 +109,13 @@ class PerceptionNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._queue: deque[tuple[TactileContact, np.ndarray, np.ndarray, float]] = deque()
-        self._cv = threading.Condition()
         self._seen: set[tuple[str, int]] = set()
         self._seen_order: deque[tuple[str, int]] = deque()
-        self._stop = False
-        self._worker = threading.Thread(target=self._work, name="inference", daemon=True)
-        self._worker.start()
+        self.worker = QueueWorker("inference", ready=lambda: bool(self._queue),
+                                  take=self._take_batch, process=self._process,
+                                  on_error=lambda err: self.health.reject("inference_error",
+                                                                          repr(err)))
+        self.worker.start()
         self.get_logger().info(
             f"mode {mode}" + (f" ({model_dir})" if model_dir else "") + f", {config.num_surface_points}"
             f" points per patch, batches up to {self.max_batch}")
@@ -155,16 +157,26 @@ class PerceptionNode(Node):
         if not msg.in_contact or image.max() <= 0:
             self.health.reject("no_contact", f"touch {msg.touch_id} has no contact")
             return
-        with self._cv:
+        with self.worker.condition:
             if len(self._queue) >= self.max_queue:
                 self.health.reject("queue_full", f"{self.max_queue} contacts already waiting")
                 return
             self._remember(key)
             self._queue.append((msg, image, pose, time.monotonic()))
-            self._cv.notify()
+            self.worker.notify()
+
+    def accepted(self, object_id: str, touch_id: int) -> bool:
+        """Whether this touch was accepted (queued) among the last SEEN_TOUCHES."""
+        with self.worker.condition:
+            return (object_id, int(touch_id)) in self._seen
+
+    def queue_depth(self) -> int:
+        with self.worker.condition:
+            return len(self._queue)
 
     def _remember(self, key: tuple[str, int]) -> None:
-        """Mark a touch as seen, forgetting the oldest beyond SEEN_TOUCHES (holds _cv)."""
+        """Mark a touch as seen, forgetting the oldest beyond SEEN_TOUCHES (holds the worker's
+        condition)."""
         self._seen.add(key)
         self._seen_order.append(key)
         while len(self._seen_order) > SEEN_TOUCHES:
@@ -178,39 +190,31 @@ class PerceptionNode(Node):
         if batch > queue:
             return SetParametersResult(successful=False, reason=(
                 f"max_batch ({batch}) must not exceed max_queue ({queue})"))
-        with self._cv:
+        with self.worker.condition:
             self.max_batch, self.max_queue = batch, queue
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------------------ worker
-    def _work(self) -> None:
-        while True:
-            with self._cv:
-                self._cv.wait_for(lambda: self._queue or self._stop)
-                if self._stop:
-                    return
-                batch = [self._queue.popleft() for _ in range(min(self.max_batch,
-                                                                   len(self._queue)))]
-            started = time.perf_counter()
-            try:
-                patches = self.predictor.predict(np.stack([b[1] for b in batch]),
-                                                 np.stack([b[2] for b in batch]))
-            except Exception as err:  # keep serving: count the batch as dropped, say why
-                self.health.reject("inference_error", repr(err))
+    def _take_batch(self) -> list:  # holds the worker's condition
+        return [self._queue.popleft() for _ in range(min(self.max_batch, len(self._queue)))]
+
+    def _process(self, batch: list) -> None:
+        started = time.perf_counter()
+        patches = self.predictor.predict(np.stack([b[1] for b in batch]),
+                                         np.stack([b[2] for b in batch]))
+        per_contact = (time.perf_counter() - started) / len(batch)
+        self.health.gauge("inference_time_per_contact_s", per_contact)
+        self.health.gauge("last_batch_size", len(batch))
+        for (msg, _image, _pose, queued), patch in zip(batch, patches, strict=True):
+            if len(patch) == 0:
+                self.health.reject("empty_patch", f"touch {msg.touch_id} gave no points")
                 continue
-            per_contact = (time.perf_counter() - started) / len(batch)
-            self.health.gauge("inference_time_per_contact_s", per_contact)
-            self.health.gauge("last_batch_size", len(batch))
-            for (msg, _image, _pose, queued), patch in zip(batch, patches, strict=True):
-                if len(patch) == 0:
-                    self.health.reject("empty_patch", f"touch {msg.touch_id} gave no points")
-                    continue
-                try:
-                    self._publish(msg, patch, per_contact)
-                except Exception as err:  # noqa: BLE001 - one bad patch must not end the worker
-                    self.health.reject("publish_error", f"touch {msg.touch_id}: {err!r}")
-                    continue
-                self.health.gauge("latency_s", time.monotonic() - queued)
+            try:
+                self._publish(msg, patch, per_contact)
+            except Exception as err:  # noqa: BLE001 - one bad patch must not end the worker
+                self.health.reject("publish_error", f"touch {msg.touch_id}: {err!r}")
+                continue
+            self.health.gauge("latency_s", time.monotonic() - queued)
 
     def _publish(self, contact: TactileContact, patch, inference_time: float) -> None:
         out = LocalSurface(touch_id=contact.touch_id, object_id=contact.object_id,
@@ -224,15 +228,11 @@ class PerceptionNode(Node):
         self.health.count("published")
 
     def _publish_diagnostics(self) -> None:
-        with self._cv:
-            self.health.gauge("queue_depth", len(self._queue))
+        self.health.gauge("queue_depth", self.queue_depth())
         self.health.publish_diagnostics()
 
     def stop(self) -> None:
-        with self._cv:
-            self._stop = True
-            self._cv.notify()
-        self._worker.join(timeout=5.0)
+        self.worker.stop(timeout_s=5.0)
 
 
 def main(argv: list[str] | None = None) -> int:

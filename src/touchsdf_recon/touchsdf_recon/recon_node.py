@@ -1,8 +1,9 @@
 """recon_node: LocalSurface patches in, DeepSDF reconstructions out.
 
-The subscription callbacks only validate and queue; a fit worker takes every patch that arrived
-since the last fit (coalescing bursts into one fit), warm-starts the latent, meshes at the live
-resolution and publishes `reconstruction` (+ `mesh_marker`). Services: `reset` (std_srvs/Trigger)
+A thin adapter around the session core (recon_session.py): the subscription callbacks only
+validate, convert and queue; the core's fit worker takes every patch that arrived since the last
+fit (coalescing bursts into one fit), warm-starts the latent, meshes at the live resolution, and
+this node publishes `reconstruction` (+ `mesh_marker`, `placement`). Services: `reset` (std_srvs/Trigger)
 and `reconstruct` (final mesh at a requested resolution, optionally written to a file). With
 `suggest_touches` on, the worker also ranks the next touches after every fit (active_touch.py:
 where the shape is least certain) and `suggest_touch` (touchsdf_msgs/SuggestTouch) answers
@@ -20,8 +21,6 @@ import math
 import os
 import re
 import sys
-import threading
-from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +39,7 @@ from visualization_msgs.msg import Marker
 from touchsdf_msgs.msg import LocalSurface, ObjectInfo, PlacementEstimate, Reconstruction
 from touchsdf_msgs.srv import Reconstruct, SuggestTouch
 from touchsdf_recon.ground_truth import GroundTruthRefusedError, allowed_roots, load_ground_truth
+from touchsdf_recon.recon_session import IncomingPatch, ObjectAnnouncement, ReconSession, Update
 
 POINT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
 MAX_POINTS_PER_PATCH = 200_000  # a TacTip patch has ~10^3 points; far more is a broken sender
@@ -115,25 +115,19 @@ class ReconNode(Node):
             config = dataclasses.replace(config, live_meshing=self._live_meshing(config, live))
         surface_qos = contract.with_durability(contract.LOCAL_SURFACE_QOS,
                                                self.get_parameter("local_surface_durability").value)
-        self.recon = Reconstructor(config)
+        recon = Reconstructor(config)
         self.frame_id = self.get_parameter("frame_id").value
         self.ground_truth_roots = allowed_roots(self.get_parameter("ground_truth_roots").value)
         self.health = NodeHealth(self, "touchsdf_recon")
-        self.store = None
+        store = None
         if self.get_parameter("session_store").value:
             from touchsdf_recon.session_store import SessionStore
 
-            self.store = SessionStore(self.get_parameter("session_dir").value
-                                      or default_session_dir(self.get_fully_qualified_name()))
-        self._refit = False  # a fit is due without new patches (a recovered session)
-        self.object: ObjectInfo | None = None
-        self.ground_truth: tuple[np.ndarray, np.ndarray] | None = None
-        self._incoming: deque[LocalSurface] = deque()  # validated, not yet in the reconstructor
-        self._cv = threading.Condition()
-        self._state = threading.Lock()  # the reconstructor (worker and services)
-        self._stop = False
-        self._reset_requested = False
-        self.suggestion = None  # the ranked touches of the last fit (Reconstructor.suggest_touches)
+            store = SessionStore(self.get_parameter("session_dir").value
+                                 or default_session_dir(self.get_fully_qualified_name()))
+        self.session = ReconSession(recon, self.health, store, on_update=self._publish_update,
+                                    suggestions=self._suggestion_count)
+        self.last_published: Reconstruction | None = None  # the last fit's message (diagnostics)
 
         self.reconstruction_pub = self.create_publisher(Reconstruction, contract.RECONSTRUCTION,
                                                         contract.RECONSTRUCTION_QOS)
@@ -156,13 +150,17 @@ class ReconNode(Node):
                             callback_group=services)
         self.create_timer(1.0, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._worker = threading.Thread(target=self._work, name="fit", daemon=True)
-        self._worker.start()
+        self.session.worker.start()
         self.get_logger().info(
             f"model {config.resolved_model_dir()} (latent {self.recon.mean_latent.numel()}), "
             f"live meshes at {config.live_meshing.resolution}^3, placement "
             f"{config.placement.mode}, session store "
-            + (str(self.store.directory) if self.store else "off"))
+            + (str(store.directory) if store else "off"))
+
+    @property
+    def recon(self):
+        """The session's Reconstructor (hold session.lock to use it beside the worker)."""
+        return self.session.recon
 
     # ------------------------------------------------------------------------------ parameters
     @staticmethod
@@ -178,7 +176,7 @@ class ReconNode(Node):
                     meshing = self._live_meshing(self.recon.config, param.value)
                 except ValueError as err:
                     return SetParametersResult(successful=False, reason=f"live_resolution: {err}")
-                with self._state:
+                with self.session.lock:
                     self.recon.config = dataclasses.replace(self.recon.config,
                                                             live_meshing=meshing)
         return SetParametersResult(successful=True)
@@ -202,48 +200,17 @@ class ReconNode(Node):
         except ValueError as err:
             self.health.reject("bad_object", str(err))
             return
-        with self._state:
-            same = (self.object is not None and self.object.object_id == msg.object_id
-                    and self.recon.scale == msg.scale and np.allclose(self.recon.pose, pose))
-            if same:  # the same placement again (a second latched publisher): keep the touches
-                self.health.count("objects_repeated")
-                if msg.mesh_uri != self.object.mesh_uri:  # but take its ground truth
-                    self.object, self.ground_truth = msg, truth
-                    self.get_logger().info(f"ground truth of {msg.object_id} now {msg.mesh_uri!r}")
-                return
-            self.object, self.ground_truth = msg, truth
-            self.recon.set_object(pose, msg.scale)
-            self.suggestion = None
-            recovered = self._open_session(msg, pose)
-        self.health.count("objects")
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        change = self.session.announce(
+            ObjectAnnouncement(msg.object_id, pose, msg.scale, stamp_ns, msg.mesh_uri), truth)
+        if change.kind == "new_ground_truth":
+            self.get_logger().info(f"ground truth of {msg.object_id} now {msg.mesh_uri!r}")
+        if change.kind != "new":
+            return
         self.get_logger().info(f"object {msg.object_id} (scale {msg.scale:.3f}); "
                                + ("ground truth known" if truth else "no ground truth")
-                               + (f"; recovered {recovered} touches from the session store"
-                                  if recovered else ""))
-        with self._cv:
-            self._refit = self._refit or recovered > 0
-            self._cv.notify()
-
-    def _open_session(self, msg: ObjectInfo, pose: np.ndarray) -> int:
-        """Resume the stored session of this very ObjectInfo, else start a new one (holds _state)."""
-        if self.store is None:
-            return 0
-        from touchsdf_recon.session_store import SessionKey
-
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        try:
-            patches, problems = self.store.open(SessionKey.of(msg.object_id, pose, msg.scale,
-                                                              stamp_ns))
-        except OSError as err:
-            self.health.problem("session_store_error", f"{self.store.directory}: {err}")
-            self.store = None
-            return 0
-        for problem in problems:
-            self.health.problem("session_store_unreadable_patch", problem)
-        for patch in patches:
-            self.recon.restore_patch(patch)
-        self.health.count("touches_recovered", len(patches))
-        return len(patches)
+                               + (f"; recovered {change.recovered} touches from the session "
+                                  "store" if change.recovered else ""))
 
     def _on_patch(self, msg: LocalSurface) -> None:
         self.health.count("received")
@@ -257,104 +224,40 @@ class ReconNode(Node):
                                f"(at most {MAX_POINTS_PER_PATCH})")
             return
         try:
-            pointcloud2_to_array(msg.points, POINT_FIELDS)  # validate now, convert again later
-            if "sdf" in {f.name for f in msg.points.fields}:  # optional, read in _absorb
-                pointcloud2_to_array(msg.points, ("sdf",))
+            cloud = pointcloud2_to_array(msg.points, POINT_FIELDS)
+            sdf = None
+            if "sdf" in {f.name for f in msg.points.fields}:  # optional
+                sdf = pointcloud2_to_array(msg.points, ("sdf",))[:, 0]
         except ValueError as err:
             self.health.reject("bad_points", str(err))
             return
-        with self._cv:
-            self._incoming.append(msg)
-            self._cv.notify()
+        self.session.queue_patch(IncomingPatch(msg.object_id, int(msg.touch_id), cloud[:, :3],
+                                               cloud[:, 3:], sdf))
 
-    # ------------------------------------------------------------------------------ worker
-    def _absorb(self) -> int:
-        """Move queued patches of the current object into the reconstructor; returns how many."""
-        added = 0
-        with self._cv:
-            waiting, self._incoming = list(self._incoming), deque()
-        keep_waiting = []
-        for msg in waiting:
-            if self.object is None:
-                keep_waiting.append(msg)  # the ObjectInfo (transient local) is on its way
-                continue
-            if msg.object_id != self.object.object_id:
-                self.health.reject("unknown_object", f"patch for '{msg.object_id}', the session "
-                                   f"is '{self.object.object_id}'")
-                continue
-            if msg.touch_id in self.recon.patches:
-                self.health.reject("duplicate_touch_id", f"touch {msg.touch_id} again")
-                continue
-            try:
-                cloud = pointcloud2_to_array(msg.points, POINT_FIELDS)
-                names = [f.name for f in msg.points.fields]
-                sdf = pointcloud2_to_array(msg.points, ("sdf",))[:, 0] if "sdf" in names else None
-                self.recon.add_patch(msg.touch_id, cloud[:, :3], cloud[:, 3:], sdf)
-            except ValueError as err:
-                self.health.reject("implausible_points", str(err))
-                continue
-            except Exception as err:  # noqa: BLE001 - an unforeseen input must not end the worker
-                self.health.reject("absorb_error", repr(err))
-                continue
-            added += 1
-            if self.store is not None:
-                try:
-                    self.store.append(self.recon.patches[msg.touch_id])
-                except OSError as err:  # keep the touch in memory; say the store fell behind
-                    self.health.problem("session_store_error", f"{self.store.directory}: {err}")
-        if keep_waiting:
-            with self._cv:
-                self._incoming.extendleft(reversed(keep_waiting))
-        return added
+    # ------------------------------------------------------------------------------ outputs
+    def _suggestion_count(self) -> int:
+        if not self.get_parameter("suggest_touches").value:
+            return 0
+        return int(self.get_parameter("suggestions").value)
 
-    def _work(self) -> None:
-        while True:
-            with self._cv:
-                self._cv.wait_for(lambda: self._stop or (
-                    self.object is not None and (self._incoming or self._refit)))
-                if self._stop:
-                    return
-                refit, self._refit = self._refit, False
-            with self._state:
-                added = self._absorb()
-                if not added and not (refit and self.recon.patches):
-                    continue
-                if added > 1:
-                    self.health.count("coalesced", added - 1)
-                try:
-                    self._fit_and_publish()
-                except Exception as err:  # keep serving; the next touch refits
-                    self.health.reject("fit_error", repr(err))
-
-    def _fit_and_publish(self) -> Reconstruction:
-        fit = self.recon.fit()
-        mesh = self.recon.mesh()
+    def _publish_update(self, update: Update) -> None:
+        """Publish one fit of the session (its worker calls this, holding the session lock)."""
+        fit, mesh = update.fit, update.mesh
         msg = self._message(fit, mesh)
         self.reconstruction_pub.publish(msg)
         self.placement_pub.publish(self._placement_message(fit, msg.header))
         if self.get_parameter("publish_marker").value:
             self.marker_pub.publish(self._marker(msg))
-        self.health.count("fits")
-        self.health.gauge("fit_time_s", fit.result.time_s)
-        self.health.gauge("meshing_time_s", mesh.time_s)
-        if self.get_parameter("suggest_touches").value:  # the last one serves until then
-            try:
-                self.suggestion = self.recon.suggest_touches(
-                    self.get_parameter("suggestions").value)
-                self.health.gauge("decision_time_s", self.suggestion.time_s)
-            except Exception as err:  # noqa: BLE001 - the mesh is out; say why no suggestion
-                self.suggestion = None
-                self.health.reject("suggest_error", repr(err))
         self.get_logger().info(
             f"{fit.num_touches} touches: loss {fit.result.loss:.4f} in {fit.result.iterations} "
             f"iterations, {fit.result.time_s:.2f} s fit + {mesh.time_s:.2f} s mesh"
             + (f", CD {msg.chamfer_distance:.5f}" if math.isfinite(msg.chamfer_distance) else ""))
-        return msg
+        self.last_published = msg
 
     def _message(self, fit, mesh, resolution: int | None = None) -> Reconstruction:
         from touchsdf_recon.metrics import mesh_metrics
 
-        msg = Reconstruction(object_id=self.object.object_id, num_touches=fit.num_touches,
+        msg = Reconstruction(object_id=self.session.object.object_id, num_touches=fit.num_touches,
                              touch_ids=[int(t) for t in fit.touch_ids],
                              latent=fit.result.latent.numpy().astype(np.float32).tolist(),
                              loss=float(fit.result.loss), iterations=fit.result.iterations,
@@ -368,8 +271,9 @@ class ReconNode(Node):
         if not mesh.empty:
             msg.mesh = arrays_to_mesh(self.recon.to_world(mesh.vertices), mesh.faces)
             # the ground truth is in the true object frame; an estimated placement's mesh is not
-            if self.ground_truth is not None and not self.recon.estimating:
-                metrics = mesh_metrics(mesh.vertices, mesh.faces, *self.ground_truth)
+            truth = self.session.ground_truth
+            if truth is not None and not self.recon.estimating:
+                metrics = mesh_metrics(mesh.vertices, mesh.faces, *truth)
                 msg.chamfer_distance = float(metrics["chamfer_distance"])
                 msg.fscore_1pct = float(metrics["fscore_1pct"])
         return msg
@@ -377,7 +281,7 @@ class ReconNode(Node):
     def _placement_message(self, fit, header) -> PlacementEstimate:
         """The placement the mesh was published with, and the hypotheses behind it."""
         pose, scale = self.recon.placement()
-        msg = PlacementEstimate(header=header, object_id=self.object.object_id,
+        msg = PlacementEstimate(header=header, object_id=self.session.object.object_id,
                                 mode=self.recon.config.placement.mode,
                                 num_touches=fit.num_touches, pose=matrix_to_pose(pose),
                                 scale=float(scale), told_pose=matrix_to_pose(self.recon.pose),
@@ -405,19 +309,11 @@ class ReconNode(Node):
 
     # ------------------------------------------------------------------------------ services
     def _on_reset(self, _request, response: Trigger.Response) -> Trigger.Response:
-        with self._state:
-            dropped = len(self.recon.patches)
-            self.recon.reset()
-            self.suggestion = None
-            on_disk = self.store.clear() if self.store is not None else 0
-            if self.store is not None and self.object is not None:
-                self._open_session(self.object, self.recon.pose)  # new, empty: later touches persist
-        with self._cv:
-            queued = len(self._incoming)
-            self._incoming.clear()
+        dropped, queued, on_disk = self.session.reset()
         response.success = True
         response.message = (f"cleared {dropped} stored and {queued} queued touches"
-                            + (f" and {on_disk} in the session store" if self.store else ""))
+                            + (f" and {on_disk} in the session store" if on_disk is not None
+                               else ""))
         self.get_logger().warning(f"reset: {response.message}")
         return response
 
@@ -425,7 +321,7 @@ class ReconNode(Node):
                           response: SuggestTouch.Response) -> SuggestTouch.Response:
         """The ranked touches of the last fit (computed by the worker, so this is instant)."""
         self.health.count("suggest_requests")
-        suggestion, obj = self.suggestion, self.object
+        suggestion, obj = self.session.suggestion, self.session.object
         response.header.frame_id = self.frame_id
         response.header.stamp = self.get_clock().now().to_msg()
         if not self.get_parameter("suggest_touches").value:
@@ -462,7 +358,7 @@ class ReconNode(Node):
                         response: Reconstruct.Response) -> Reconstruct.Response:
         from touchsdf_recon.meshing import write_mesh
 
-        with self._state:
+        with self.session.lock:
             if self.recon.last_fit is None:
                 response.success, response.message = False, "no touches fitted yet"
                 return response
@@ -487,16 +383,12 @@ class ReconNode(Node):
 
     # ------------------------------------------------------------------------------ lifetime
     def _publish_diagnostics(self) -> None:
-        with self._cv:
-            self.health.gauge("queue_depth", len(self._incoming))
+        self.health.gauge("queue_depth", self.session.queued())
         self.health.gauge("touches", len(self.recon.patches))
         self.health.publish_diagnostics()
 
     def stop(self) -> None:
-        with self._cv:
-            self._stop = True
-            self._cv.notify()
-        self._worker.join(timeout=30.0)
+        self.session.worker.stop(timeout_s=30.0)
 
 
 def main(argv: list[str] | None = None) -> int:

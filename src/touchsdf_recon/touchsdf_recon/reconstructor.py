@@ -10,24 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from touchsdf_common.config import package_file
-from touchsdf_recon.active_touch import (
-    ActiveTouchConfig,
-    TouchCandidates,
-    approachable,
-    far_from,
-    prior_precision,
-    rank_touches,
-    spread_out,
-    surface_proposals,
-)
+from touchsdf_recon.active_touch import ActiveTouchConfig, prior_precision
 from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
 from touchsdf_recon.latent_fit import FitConfig, FitResult, fit_latent
 from touchsdf_recon.meshing import (
@@ -45,6 +36,9 @@ from touchsdf_recon.placement import (
     fresh_hypotheses,
     horizontal_axes,
 )
+
+if TYPE_CHECKING:
+    from touchsdf_recon.touch_suggestions import TouchSuggestion
 
 MODEL_NAME = "deepsdf_cpu"
 
@@ -148,18 +142,6 @@ class Patch:
     points: np.ndarray  # (N, 3) normalised frame
     normals: np.ndarray  # (N, 3) unit, normalised frame
     sdf: np.ndarray  # (N,) normalised units (0 on the surface)
-
-
-@dataclass
-class TouchSuggestion:
-    """Ranked next touches in the world frame (metres), best first, and what they came from."""
-
-    points: np.ndarray  # (C, 3) predicted surface points
-    normals: np.ndarray  # (C, 3) outward unit normals: approach along -normal
-    scores: np.ndarray  # (C,) expected information of a touch there, nats
-    surface_std_m: np.ndarray  # (C,) std of the surface position along the normal
-    num_touches: int  # touches of the fit they come from
-    time_s: float  # what the decision took (uncertainty + scoring)
 
 
 @dataclass
@@ -436,50 +418,18 @@ class Reconstructor:
 
     # ------------------------------------------------------------------------------ active touch
     def suggest_touches(self, count: int = 8) -> TouchSuggestion:
-        """The ``count`` most informative next touches on the current fit (active_touch.py).
+        """The ``count`` most informative next touches on the current fit, world frame
+        (touch_suggestions.suggest_touches). ValueError before the first fit."""
+        from touchsdf_recon.touch_suggestions import suggest_touches
 
-        Candidates lie on the predicted surface at the placement in use, above the table, not
-        approached from below, away from every touched point, and where a press fits the
-        predicted shape (active_touch.approachable); the robot judges the rest (its reach).
-        ValueError before the first fit."""
-        if self.latent is None or not self.patches:
-            raise ValueError("nothing fitted yet: no touch to suggest")
-        started = time.perf_counter()
-        cfg = self.config.active_touch
-        rng = np.random.default_rng([cfg.seed, len(self.patches)])
+        return suggest_touches(self, count)
+
+    def prior_precision(self) -> torch.Tensor:
+        """Precision of the training codes (the code prior of active touch), computed once."""
         if self._prior_precision is None:
-            self._prior_precision = prior_precision(self.training_latents, cfg.prior_shrinkage)
-        pose, scale = self.placement()
-        told_to_object = np.eye(4)
-        if self.estimating and self.hypotheses:
-            told_to_object = np.linalg.inv(self.hypotheses[0].matrix(self.up_normalised()))
-        touched = np.concatenate([p.points[p.sdf == 0] for p in self.patches.values()])
-        observed = touched[rng.choice(len(touched), min(cfg.data_points, len(touched)),
-                                      replace=False)]
-        observed = observed @ told_to_object[:3, :3].T + told_to_object[:3, 3]
-        points, normals = surface_proposals(self.decoder, self.latent, cfg, rng)
-        points_w = transform_vertices(points, pose, scale)
-        normals_w = normals @ pose[:3, :3].T
-        keep = ((points_w[:, 2] - self.config.support.table_z_m >= cfg.min_height_m)
-                & (normals_w[:, 2] >= cfg.min_normal_z)
-                & far_from(points_w, self.to_world_told(touched), cfg.min_separation_m))
-        keep = np.flatnonzero(keep)
-        if len(keep) > 2 * cfg.candidates:
-            keep = np.sort(rng.choice(keep, 2 * cfg.candidates, replace=False))
-        keep = keep[approachable(self.decoder, self.latent, points[keep], normals[keep], cfg,
-                                 scale, self.fit_config.clamp)]
-        if len(keep) > cfg.candidates:
-            keep = np.sort(rng.choice(keep, cfg.candidates, replace=False))
-        ranked: TouchCandidates = rank_touches(
-            self.decoder, self.latent, self._prior_precision, observed, points[keep],
-            normals[keep], cfg, scale)
-        top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
-                         cfg.suggestion_spacing_m)
-        return TouchSuggestion(
-            points=transform_vertices(ranked.points[top], pose, scale),
-            normals=ranked.normals[top] @ pose[:3, :3].T, scores=ranked.scores[top],
-            surface_std_m=ranked.surface_std[top] * scale, num_touches=self.last_fit.num_touches,
-            time_s=time.perf_counter() - started)
+            self._prior_precision = prior_precision(self.training_latents,
+                                                    self.config.active_touch.prior_shrinkage)
+        return self._prior_precision
 
     def to_world_told(self, points: np.ndarray) -> np.ndarray:
         """Told-frame points (what patches are stored in) in the world."""

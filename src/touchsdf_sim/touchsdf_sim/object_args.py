@@ -47,3 +47,12 @@ def add_object_options(parser: argparse.ArgumentParser, size: bool = True) -> No
 def object_spec(spec: str, args: argparse.Namespace) -> str:
     """``spec`` with the parsed ``--up-axis`` applied (ValueError on a conflicting @up=)."""
     return with_up_axis(spec, getattr(args, "up_axis", None))
+
+
+def up_axis_parameter(value) -> str:
+    """sim_node's `up_axis` parameter: '', 'y' or 'z' (YAML 1.1 reads a bare y as true)."""
+    if value is True:
+        return "y"
+    if value not in ("", "y", "z"):
+        raise ValueError(f"parameter up_axis must be '', 'y' or 'z', got {value!r}")
+    return value

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from touchsdf_common.files import atomic_write_json
 
 
 @dataclass(frozen=True)
@@ -120,3 +122,12 @@ def placement_error_of(estimate_pose: np.ndarray, estimate_scale: float, true_po
         "placement_tilt_error_deg": tilt,
         "placement_rotation_error_deg": angle,
     }
+
+
+def write_truth(path: Path, placement) -> None:
+    """The true placement (a SimSession placement: object_id, pose, scale, mesh_path) as JSON,
+    for the evaluation only: in ``placement: estimate`` it goes nowhere else."""
+    truth = {"object_id": placement.object_id, "pose": placement.pose.tolist(),
+             "scale": float(placement.scale), "mesh_uri": placement.mesh_path.as_uri()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, truth)

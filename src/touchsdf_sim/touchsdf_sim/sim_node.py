@@ -29,7 +29,6 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
-from touchsdf_common.files import atomic_write_json
 from touchsdf_msgs_py import array_to_image, matrix_to_pose, pose_to_matrix
 from touchsdf_msgs_py import topics as contract
 from touchsdf_msgs_py.node_health import NodeHealth
@@ -39,22 +38,15 @@ from touchsdf_objects.objects import with_up_axis
 
 from touchsdf_msgs.msg import ObjectInfo, TactileContact
 from touchsdf_msgs.srv import LoadObject, SuggestTouch, Touch
-from touchsdf_sim.placement_prior import PlacementError, told_placement
+from touchsdf_sim.object_args import up_axis_parameter
+from touchsdf_sim.placement_prior import PlacementError, told_placement, write_truth
 from touchsdf_sim.session import ARM_PRESETS, SCALE_RANGE_M, SimSession
+from touchsdf_sim.suggestion_wait import SuggestionWait, suggested_targets
 from touchsdf_sim.touch import STRATEGIES
 
 TABLE_Z_M = 0.0  # the scene's table plane (scene.py)
 OUTPUTS = ("contact", "driver")
 DRIVER_ENCODINGS = ("32FC1", "mono8")
-
-
-def _up_axis(value) -> str:
-    """The `up_axis` parameter: '', 'y' or 'z' (YAML 1.1 reads a bare y as true)."""
-    if value is True:
-        return "y"
-    if value not in ("", "y", "z"):
-        raise ValueError(f"parameter up_axis must be '', 'y' or 'z', got {value!r}")
-    return value
 
 
 class SimNode(Node):
@@ -137,7 +129,7 @@ class SimNode(Node):
         g = self.get_parameter
         self.frame_id = g("frame_id").value
         self.health = NodeHealth(self, "touchsdf_sim")
-        self.up_axis = _up_axis(g("up_axis").value)
+        self.up_axis = up_axis_parameter(g("up_axis").value)
         self.placement_mode = g("placement").value
         if self.placement_mode not in ("known", "estimate"):
             raise ValueError(f"parameter placement must be 'known' or 'estimate', got "
@@ -182,9 +174,7 @@ class SimNode(Node):
         self.create_timer(1.0, self.health.publish_diagnostics)
         self.suggest_client = self.create_client(
             SuggestTouch, contract.SUGGEST_TOUCH, callback_group=MutuallyExclusiveCallbackGroup())
-        self._suggest_future = None  # the request in flight (active strategy)
-        self._waiting_since: float | None = None  # when this touch began waiting for one
-        self._suggest_refusal = ""  # recon's last reason for not suggesting yet
+        self.suggestion_wait = SuggestionWait()  # active strategy: recon's answer in flight
         self.attempts = 0
         self.exploration_done = False
         self._publish_object()
@@ -212,22 +202,13 @@ class SimNode(Node):
             pose, scale = told_placement(pose, scale, self.placement_error,
                                          self.get_parameter("seed").value, TABLE_Z_M)
             uri = ""
-            self._write_truth()
+            if self.get_parameter("truth_file").value:
+                write_truth(Path(self.get_parameter("truth_file").value), placement)
         msg = ObjectInfo(object_id=placement.object_id, category=placement.category,
                          scale=float(scale), mesh_uri=uri, pose=matrix_to_pose(pose))
         msg.header.frame_id = self.frame_id
         msg.header.stamp = self.get_clock().now().to_msg()
         return msg
-
-    def _write_truth(self) -> None:
-        path = self.get_parameter("truth_file").value
-        if not path:
-            return
-        placement = self.session.placement
-        truth = {"object_id": placement.object_id, "pose": placement.pose.tolist(),
-                 "scale": float(placement.scale), "mesh_uri": placement.mesh_path.as_uri()}
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(Path(path), truth)
 
     def _publish_object(self) -> None:
         self.object_pub.publish(self._object_info())
@@ -327,56 +308,27 @@ class SimNode(Node):
     def _active_touch(self):
         """One step of the active exploration: (None, None) while waiting for recon's
         suggestion, else the touch made (at a suggested target, or a random one)."""
-        now = time.monotonic()
-        if self._waiting_since is None:
-            self._waiting_since = now
-        timed_out = now - self._waiting_since > self.get_parameter("suggest_timeout_s").value
-        why = ""
-        if self._suggest_future is None and not timed_out:
-            if not self.suggest_client.service_is_ready():
-                return None, None
-            request = SuggestTouch.Request(
+        timeout_s = self.get_parameter("suggest_timeout_s").value
+        step = self.suggestion_wait.step(
+            time.monotonic(), timeout_s, self.suggest_client.service_is_ready(),
+            lambda: self.suggest_client.call_async(SuggestTouch.Request(
                 max_candidates=self.session.touch_config.guided_max_tries,
-                min_touches=self.session.next_touch_id)
-            self._suggest_future = self.suggest_client.call_async(request)
+                min_touches=self.session.next_touch_id)))
+        if step.kind == "wait":
             return None, None
-        if self._suggest_future is not None:
-            if not self._suggest_future.done():
-                if not timed_out:
-                    return None, None
-                self._suggest_future.cancel()
-                why = "recon did not answer in time"
-            else:
-                response = self._suggest_future.result()
-                self._suggest_future = None
-                if response is not None and response.success:
-                    return self._touch_suggested(response)
-                self._suggest_refusal = response.message if response is not None else "no answer"
-                if not timed_out:
-                    return None, None  # recon has not fitted the latest touch yet: ask again
-                why = self._suggest_refusal
-            self._suggest_future = None
-        else:
-            why = self._suggest_refusal or "recon's suggest_touch is not available"
-        self._suggest_refusal = ""
-        self._waiting_since = None
+        if step.kind == "answer":
+            return self._touch_suggested(step.response)
         self.health.count("active_fallback_random")
-        self.get_logger().warning(f"active: no suggestion in "
-                                  f"{self.get_parameter('suggest_timeout_s').value:.0f} s "
-                                  f"({why}); touching at random")
+        self.get_logger().warning(f"active: no suggestion in {timeout_s:.0f} s ({step.why}); "
+                                  "touching at random")
         self.attempts += 1
         return self._run_touch()
 
     def _touch_suggested(self, response: SuggestTouch.Response):
         """Try recon's candidates best first; random when none of them works."""
-        self._waiting_since, self._suggest_refusal = None, ""
-        points = np.array([[p.x, p.y, p.z] for p in response.points], dtype=np.float64)
-        normals = np.array([[n.x, n.y, n.z] for n in response.normals], dtype=np.float64)
-        std = np.asarray(response.surface_std, dtype=np.float64)
-        good = (len(points) == len(normals) == len(std) and len(points) > 0
-                and np.isfinite(points).all() and np.isfinite(normals).all()
-                and (np.abs(normals).max(axis=1) > 1e-9).all())
-        if not good:
+        targets = suggested_targets(response.points, response.normals, response.surface_std)
+        count = len(response.points)
+        if targets is None:
             self.health.reject("bad_suggestion", "suggest_touch answered with empty, mismatched "
                                "or non-finite candidates")
             reasons = {"bad suggestion": 1}
@@ -384,7 +336,7 @@ class SimNode(Node):
         else:
             started = time.perf_counter()
             try:
-                result, reasons = self.session.touch_suggested(points, normals, std)
+                result, reasons = self.session.touch_suggested(*targets)
             except ValueError as err:  # a target the session refuses (e.g. |normal| overflows)
                 self.health.reject("bad_suggestion", str(err))
                 result, reasons = None, {"bad suggestion": 1}
@@ -395,7 +347,7 @@ class SimNode(Node):
             self.health.count("active_touches")
             return result, self._publish_touch(result)
         self.health.count("active_fallback_random")
-        self.get_logger().info(f"active: none of {len(points)} suggested targets worked "
+        self.get_logger().info(f"active: none of {count} suggested targets worked "
                                f"({', '.join(f'{k}: {v}' for k, v in reasons.items())}); "
                                "touching at random")
         return self._run_touch()

@@ -1,0 +1,85 @@
+"""Next-best touches (issue #14) on a Reconstructor's current fit, in the world frame.
+
+The scoring itself is active_touch.py (uncertainty from a Laplace posterior of the latent code,
+expected information of a patch); this module picks the candidates the robot could press on
+given the placement in use, the table and the touches so far, and ranks them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from touchsdf_recon.active_touch import (
+    TouchCandidates,
+    approachable,
+    far_from,
+    rank_touches,
+    spread_out,
+    surface_proposals,
+)
+from touchsdf_recon.meshing import transform_vertices
+
+if TYPE_CHECKING:
+    from touchsdf_recon.reconstructor import Reconstructor
+
+
+@dataclass
+class TouchSuggestion:
+    """Ranked next touches in the world frame (metres), best first, and what they came from."""
+
+    points: np.ndarray  # (C, 3) predicted surface points
+    normals: np.ndarray  # (C, 3) outward unit normals: approach along -normal
+    scores: np.ndarray  # (C,) expected information of a touch there, nats
+    surface_std_m: np.ndarray  # (C,) std of the surface position along the normal
+    num_touches: int  # touches of the fit they come from
+    time_s: float  # what the decision took (uncertainty + scoring)
+
+
+def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
+    """The ``count`` most informative next touches on the current fit (active_touch.py).
+
+    Candidates lie on the predicted surface at the placement in use, above the table, not
+    approached from below, away from every touched point, and where a press fits the
+    predicted shape (active_touch.approachable); the robot judges the rest (its reach).
+    ValueError before the first fit."""
+    if recon.latent is None or not recon.patches:
+        raise ValueError("nothing fitted yet: no touch to suggest")
+    started = time.perf_counter()
+    cfg = recon.config.active_touch
+    rng = np.random.default_rng([cfg.seed, len(recon.patches)])
+    pose, scale = recon.placement()
+    told_to_object = np.eye(4)
+    if recon.estimating and recon.hypotheses:
+        told_to_object = np.linalg.inv(recon.hypotheses[0].matrix(recon.up_normalised()))
+    touched = np.concatenate([p.points[p.sdf == 0] for p in recon.patches.values()])
+    observed = touched[rng.choice(len(touched), min(cfg.data_points, len(touched)),
+                                  replace=False)]
+    observed = observed @ told_to_object[:3, :3].T + told_to_object[:3, 3]
+    points, normals = surface_proposals(recon.decoder, recon.latent, cfg, rng)
+    points_w = transform_vertices(points, pose, scale)
+    normals_w = normals @ pose[:3, :3].T
+    keep = ((points_w[:, 2] - recon.config.support.table_z_m >= cfg.min_height_m)
+            & (normals_w[:, 2] >= cfg.min_normal_z)
+            & far_from(points_w, recon.to_world_told(touched), cfg.min_separation_m))
+    keep = np.flatnonzero(keep)
+    if len(keep) > 2 * cfg.candidates:
+        keep = np.sort(rng.choice(keep, 2 * cfg.candidates, replace=False))
+    keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
+                             scale, recon.fit_config.clamp)]
+    if len(keep) > cfg.candidates:
+        keep = np.sort(rng.choice(keep, cfg.candidates, replace=False))
+    ranked: TouchCandidates = rank_touches(
+        recon.decoder, recon.latent, recon.prior_precision(), observed, points[keep],
+        normals[keep], cfg, scale)
+    top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
+                     cfg.suggestion_spacing_m)
+    return TouchSuggestion(
+        points=transform_vertices(ranked.points[top], pose, scale),
+        normals=ranked.normals[top] @ pose[:3, :3].T, scores=ranked.scores[top],
+        surface_std_m=ranked.surface_std[top] * scale, num_touches=recon.last_fit.num_touches,
+        time_s=time.perf_counter() - started)
+
