@@ -4,7 +4,8 @@
     python tools/real_object_tables.py            # prints the tables (paste into results.md)
 
 Reads real_test_cnn_accessible.csv (the shipped prior) and real_test_<model>.csv /
-unseen_<model>.csv for each experiment prior that tools/regenerate_results.sh evaluated.
+unseen_<model>.csv for each experiment prior that tools/regenerate_results.sh evaluated, and
+unseen_cnn_accessible.csv (the main table) for the warm chain's 20-touch means.
 Means over objects; "±" is the population std (numpy's default).
 """
 
@@ -87,8 +88,11 @@ def main() -> int:
         floor = mean([r["chamfer_floor_30k"] for r in data if int(r["touches"]) == 20])
         out.append(f"| {label} | {f[10]:.3f} | {f[20]:.3f} | {f[40]:.3f} | {cd:.5f} | "
                    f"{floor:.5f} |")
+    main_table = [r for r in rows("unseen_cnn_accessible") if int(r["touches"]) == 20]
     out += ["", "Unseen procedural objects (30), one cold fit at 20 touches (`--touches 20`; the "
-            "warm chain of the main table scores 0.776 / 0.00054 with the shipped prior):", "",
+            f"warm chain of the main table scores {mean([r['fscore_1pct'] for r in main_table]):.3f}"
+            f" / {mean([r['chamfer_distance_30k'] for r in main_table]):.5f} with the shipped "
+            "prior):", "",
             "| prior | F@1% | CD30k |", "|---|---|---|"]
     for stem, label in UNSEEN.items():
         data = [r for r in rows(stem) if int(r["touches"]) == 20]

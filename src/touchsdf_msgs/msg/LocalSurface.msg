@@ -1,5 +1,6 @@
 # A local surface patch perceived from one touch, in the world frame.
-# Topic: local_surface (reliable, keep all). Published by perception, consumed by reconstruction.
+# Topic: local_surface (reliable, transient local, keep last 1000: touchsdf_msgs_py.topics).
+# Published by perception, consumed by reconstruction.
 
 # stamp: copied from the TactileContact; frame_id: frame of points and sensor_pose, normally "world".
 std_msgs/Header header
@@ -18,8 +19,9 @@ geometry_msgs/Pose sensor_pose
 #                                (0 for surface points, the sampled offset for samples along normals)
 sensor_msgs/PointCloud2 points
 
-# How the patch was made: "cnn" (tactile CNN), "analytic" (back-projected penetration map), or
-# "ground_truth" (simulator rays).
+# How the patch was made, perception's mode (touchsdf_perception.predictor.MODES): "cnn" (the touch
+# CNN), "analytic" (the penetration map back-projected onto the skin) or "flat_disc" (a disc at the
+# deepest point, facing the sensor: a baseline).
 string method
 
 # Time spent turning the image into the patch, seconds.
