@@ -13,6 +13,9 @@ update). Goal: the estimate fit at most 2x the known one; CD30k / F@1% scored in
 Active touch (issue #14): after the known-placement fit of the same touches, the decision of
 where to touch next (shape uncertainty + candidate scoring, Reconstructor.suggest_touches),
 timed beside the fit it follows. Goal: at most 1 s on 2 cores.
+Cold restart with training-code starts (recon.yaml cold_restarts + training_code_starts: 3):
+the warm update plus the cold start and the 3 best training codes as separate fits, side by
+side with the same starts in one batched fit (latent_fit.fit_latents); same best loss expected.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
 """
 
@@ -35,7 +38,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from touchsdf_recon.config_io import dataclass_from_dict  # noqa: E402
 from touchsdf_recon.decoder import freeze_for_inference  # noqa: E402
-from touchsdf_recon.latent_fit import FitConfig, fit_latent  # noqa: E402
+from touchsdf_recon.latent_fit import FitConfig, Start, best_codes, fit_latent, fit_latents  # noqa: E402,E501
 from touchsdf_recon.meshing import MeshingConfig, mesh_decoder, normalised_vertices  # noqa: E402
 from touchsdf_recon.metrics import mesh_metrics  # noqa: E402
 from touchsdf_recon.model_io import load_decoder, load_latents  # noqa: E402
@@ -122,9 +125,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cpu recipe vs paper recipe: {paper.time_s / t_cpu.time_s:.1f}x faster")
     print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
           f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
+    bench_restarts(decoder, latents, cpu, more_pts, more_sdf, t_cpu.latent)
     bench_placement(args, obj, touches)
     bench_decision(args, touches)
     return 0
+
+
+def bench_restarts(decoder, latents, cpu, pts, sdf, warm_latent, codes: int = 3) -> None:
+    """A cold restart (warm + cold + ``codes`` training codes): separate fits vs one batch."""
+    mean = latents.mean(0)
+    starts = [Start(warm_latent, warm=True), Start(mean, warm=False)]
+    starts += [Start(c, warm=True) for c in best_codes(decoder, latents, pts, sdf, codes, cpu)]
+    separate = [fit_latent(decoder, pts, sdf, cpu, mean_latent=mean,
+                           init_latent=s.latent if s.warm else None) for s in starts]
+    t_separate = sum(r.time_s for r in separate)
+    batched = fit_latents(decoder, pts, sdf, starts, cpu)
+    t_batched = batched[0].time_s
+    best_s, best_b = min(r.loss for r in separate), min(r.loss for r in batched)
+    print(f"{f'cold restart, {len(starts)} starts separate':>34}: {t_separate:6.2f} s, best loss "
+          f"{best_s:.5f}")
+    print(f"{f'cold restart, {len(starts)} starts batched':>34}: {t_batched:6.2f} s, best loss "
+          f"{best_b:.5f}")
+    print(f"batched vs separate starts: {t_separate / t_batched:.2f}x faster; "
+          f"{t_batched / separate[0].time_s:.2f}x the warm update alone")
 
 
 def bench_placement(args, obj, touches) -> None:

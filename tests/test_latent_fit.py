@@ -149,3 +149,29 @@ def test_long_sessions_fit_on_bounded_subsets_and_still_recover_the_shape(sphere
     assert res.loss == pytest.approx(exact.loss, rel=0.3, abs=1e-4), (res.loss, exact.loss)
     with pytest.raises(ValueError, match="full_pass_points"):
         FitConfig(full_pass_points=0)
+
+
+def test_a_batched_fit_equals_separate_fits_of_each_start(sphere_family):
+    """fit_latents runs several starts in one batched pass; each must end where fit_latent
+    from the same start ends (same recipe, schedule, subsets and early stop), float32."""
+    from touchsdf_recon.latent_fit import Start, fit_latents
+
+    dec, latents = sphere_family
+    pts, sdf = _touch_points(0.3, 200, seed=3)
+    config = FitConfig(lr=1e-2, lr_warm=3e-3, max_iterations=120, max_iterations_warm=60,
+                       points_per_iteration=256, tol=0.01, min_iterations=40, bf16=False,
+                       scheduler="plateau", lr_patience=1)
+    mean = latents.mean(0)
+    starts = [Start(latents[0], warm=True), Start(initial_latent(config, 8, mean), warm=False),
+              Start(latents[2], warm=True)]
+    batched = fit_latents(dec, pts, sdf, starts, config)
+    for start, got in zip(starts, batched, strict=True):
+        alone = fit_latent(dec, pts, sdf, config, mean_latent=mean,
+                           init_latent=start.latent if start.warm else None)
+        assert got.iterations == alone.iterations, (
+            f"{'warm' if start.warm else 'cold'} start: {got.iterations} iterations batched, "
+            f"{alone.iterations} alone")
+        assert got.loss == pytest.approx(alone.loss, rel=1e-4)
+        torch.testing.assert_close(got.latent, alone.latent, atol=1e-4, rtol=1e-3)
+    assert len({r.iterations for r in batched}) > 1, "the starts should stop at different times"
+    assert fit_latents(dec, pts, sdf, [], config) == []

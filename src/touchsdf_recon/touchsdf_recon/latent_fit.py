@@ -230,3 +230,164 @@ def fit_latent(
         loss_history=history,
         converged=converged,
     )
+
+
+def best_codes(decoder: torch.nn.Module, codes: torch.Tensor, points: np.ndarray,
+               sdf: np.ndarray, k: int, config: FitConfig, subset: int = 1024,
+               seed: int = 0) -> list[torch.Tensor]:
+    """The ``k`` of ``codes`` (C, L) with the lowest clamped L1 on (a random ``subset`` of)
+    the samples, best first: starting points for fits near shapes the decoder knows."""
+    if k <= 0:
+        return []
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(points), min(subset, len(points)), replace=False)
+    p = torch.as_tensor(points[pick], dtype=torch.float32)
+    s = torch.as_tensor(sdf[pick], dtype=torch.float32)
+    losses = []
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+        for chunk in codes.split(32):  # batched passes, 32 codes each
+            pred = decoder(p.expand(len(chunk), -1, -1), chunk)
+            losses += [float(clamped_l1(row, s, config.clamp)) for row in pred]
+    order = np.argsort(losses, kind="stable")[:k]
+    return [codes[i].clone() for i in order]
+
+
+@dataclass(frozen=True)
+class Start:
+    """One hypothesis of a batched fit: its initial code and whether it is a warm start (the
+    warm recipe: ``lr_warm``, ``max_iterations_warm``) or a cold one."""
+
+    latent: torch.Tensor  # (latent_size,)
+    warm: bool
+
+
+class _Plateau:
+    """ReduceLROnPlateau's rule (mode min, relative threshold 1e-4, no cooldown) for one row."""
+
+    def __init__(self, factor: float, patience: int) -> None:
+        self.factor, self.patience = factor, patience
+        self.best, self.bad = math.inf, 0
+
+    def step(self, value: float, lr: float) -> float:
+        if value < self.best * (1.0 - 1e-4):
+            self.best, self.bad = value, 0
+        else:
+            self.bad += 1
+        if self.bad > self.patience:
+            self.bad = 0
+            new = lr * self.factor
+            return new if lr - new > 1e-8 else lr
+        return lr
+
+
+def fit_latents(
+    decoder: torch.nn.Module,
+    points: np.ndarray | torch.Tensor,
+    sdf: np.ndarray | torch.Tensor,
+    starts: list[Start],
+    config: FitConfig | None = None,
+    lower_bound: np.ndarray | torch.Tensor | None = None,
+) -> list[FitResult]:
+    """:func:`fit_latent` for several starting codes at once, one batched decoder pass per
+    iteration (the decoder multiplies each code once; the points are shared).
+
+    Each start keeps its own recipe (cold or warm), learning rate schedule and early stop, and
+    sees the same point subsets as a separate fit_latent with this config would, so the results
+    equal separate fits up to float rounding; rows that have stopped leave the batch. The
+    returned results are in the order of ``starts``; each ``time_s`` is the whole batch's.
+    """
+    config = config or FitConfig()
+    if not starts:
+        return []
+    t0 = time.perf_counter()
+    p_all, s_all = _check_inputs(points, sdf)
+    b_all = None
+    if lower_bound is not None:
+        b_all = torch.as_tensor(np.asarray(lower_bound, dtype=bool))
+        if b_all.shape != (len(p_all),):
+            raise ValueError(f"lower_bound must have shape ({len(p_all)},), got "
+                             f"{tuple(b_all.shape)}")
+        if not bool(b_all.any()):
+            b_all = None
+    latent_size = decoder.config.latent_size
+    rows = []
+    for start in starts:
+        z = start.latent.detach().float().reshape(-1).clone()
+        if z.shape[0] != latent_size:
+            raise ValueError(f"a start has {z.shape[0]} values, decoder expects {latent_size}")
+        rows.append(z.requires_grad_(True))
+    max_its = [config.max_iterations_warm if s.warm else config.max_iterations for s in starts]
+    lrs = [(config.lr_warm if config.lr_warm is not None else config.lr) if s.warm
+           else config.lr for s in starts]
+    opt = torch.optim.Adam([{"params": [z], "lr": lr} for z, lr in zip(rows, lrs, strict=True)])
+    plateaus = [_Plateau(config.lr_factor, config.lr_patience) for _ in starts]
+
+    was_training = decoder.training
+    grad_flags = [p.requires_grad for p in decoder.parameters()]
+    decoder.eval()
+    for p in decoder.parameters():
+        p.requires_grad_(False)
+    gen = torch.Generator().manual_seed(config.seed)
+    n = len(p_all)
+    k = config.points_per_iteration if 0 < config.points_per_iteration < n else n
+    histories: list[list[float]] = [[] for _ in starts]
+    converged = [False] * len(starts)
+    active = list(range(len(starts)))
+    w = config.window
+    try:
+        for it in range(max(max_its)):
+            active = [i for i in active if it < max_its[i] and not converged[i]]
+            if not active:
+                break
+            if k < n:
+                idx = (torch.randperm(n, generator=gen)[:k] if n <= config.full_pass_points
+                       else torch.randint(0, n, (k,), generator=gen))
+                p, s = p_all[idx], s_all[idx]
+                b = None if b_all is None else b_all[idx]
+            else:
+                p, s, b = p_all, s_all, b_all
+            codes = torch.stack([rows[i] for i in active])
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+                pred = decoder(p.expand(len(active), -1, -1), codes)
+            r = pred.float().clamp(-config.clamp, config.clamp) - s.float().clamp(
+                -config.clamp, config.clamp)
+            per_row = (r.abs() if b is None else torch.where(b, torch.relu(-r), r.abs())
+                       ).mean(dim=1) + config.reg_weight * codes.float().pow(2).sum(dim=1)
+            opt.zero_grad(set_to_none=True)
+            per_row.sum().backward()  # rows are independent: each gets its own gradient
+            opt.step()
+            for j, i in enumerate(active):
+                hist = histories[i]
+                hist.append(float(per_row[j].detach()))
+                if len(hist) % w:
+                    continue
+                recent = float(np.mean(hist[-w:]))
+                if config.scheduler == "plateau":
+                    group = opt.param_groups[i]
+                    group["lr"] = plateaus[i].step(recent, group["lr"])
+                if config.tol > 0 and len(hist) >= max(config.min_iterations, 2 * w):
+                    before = float(np.mean(hist[-2 * w : -w]))
+                    if before <= 0 or (before - recent) / before < config.tol:
+                        converged[i] = True
+        if n > config.full_pass_points:
+            keep = torch.randint(0, n, (config.full_pass_points,), generator=gen)
+            p_all, s_all = p_all[keep], s_all[keep]
+            b_all = None if b_all is None else b_all[keep]
+        finals = []
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+            for z in rows:
+                pred = torch.cat([decoder(c, z) for c in p_all.split(16384)])
+                finals.append(float(_fit_loss(pred, s_all, b_all, config.clamp)
+                                    + latent_regulariser(z, config.reg_weight)))
+    finally:
+        for p, flag in zip(decoder.parameters(), grad_flags, strict=True):
+            p.requires_grad_(flag)
+        decoder.train(was_training)
+    elapsed = time.perf_counter() - t0
+    results = []
+    for z, final, hist, conv in zip(rows, finals, histories, converged, strict=True):
+        if not math.isfinite(final):
+            raise ValueError("latent fit diverged (non-finite loss)")
+        results.append(FitResult(latent=z.detach().clone(), loss=final, iterations=len(hist),
+                                 time_s=elapsed, loss_history=hist, converged=conv))
+    return results

@@ -20,7 +20,15 @@ import torch
 from touchsdf_common.config import package_file
 from touchsdf_recon.active_touch import ActiveTouchConfig, prior_precision
 from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
-from touchsdf_recon.latent_fit import FitConfig, FitResult, fit_latent
+from touchsdf_recon.latent_fit import (
+    FitConfig,
+    FitResult,
+    Start,
+    best_codes,
+    fit_latent,
+    fit_latents,
+    initial_latent,
+)
 from touchsdf_recon.meshing import (
     MeshingConfig,
     MeshResult,
@@ -341,21 +349,23 @@ class Reconstructor:
             return self._fit_placement(points, sdf, bound, warm_start)
         init = self.latent if (warm_start and self.latent is not None) else None
         n = len(self.patches)
-        fits = []
-        if init is not None:
-            fits.append(fit_latent(self.decoder, points, sdf, self.fit_config,
-                                   mean_latent=self.mean_latent, init_latent=init,
-                                   lower_bound=bound))
+        starts = [] if init is None else [Start(init, warm=True)]
         if init is None or (self.config.cold_restarts and n >= 2 * self.cold_at):
             self.cold_at = n  # a cold start: the mean code and the best training codes
-            fits.append(fit_latent(self.decoder, points, sdf, self.fit_config,
-                                   mean_latent=self.mean_latent, lower_bound=bound))
-            for code in self.best_training_codes(points, sdf, self.config.training_code_starts):
-                fits.append(fit_latent(self.decoder, points, sdf, self.fit_config,
-                                       mean_latent=self.mean_latent, init_latent=code,
-                                       lower_bound=bound))
-        result = min(fits, key=lambda f: f.loss)
-        result.time_s = sum(f.time_s for f in fits)  # what the update took, every start
+            cold = initial_latent(self.fit_config, self.mean_latent.numel(), self.mean_latent)
+            starts.append(Start(cold, warm=False))
+            starts += [Start(code, warm=True) for code in
+                       self.best_training_codes(points, sdf, self.config.training_code_starts)]
+        if len(starts) == 1:  # one start: exactly the single fit
+            start = starts[0]
+            fits = [fit_latent(self.decoder, points, sdf, self.fit_config,
+                               mean_latent=self.mean_latent,
+                               init_latent=start.latent if start.warm else None,
+                               lower_bound=bound)]
+        else:  # several: one batched fit, each start with its own recipe and schedule
+            fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
+                               lower_bound=bound)
+        result = min(fits, key=lambda f: f.loss)  # ties: the earlier start (warm first)
         self.latent = result.latent
         self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
         return self.last_fit
@@ -385,25 +395,9 @@ class Reconstructor:
 
     def best_training_codes(self, points: np.ndarray, sdf: np.ndarray, k: int,
                             subset: int = 1024) -> list[torch.Tensor]:
-        """The ``k`` training latent codes with the lowest clamped L1 on (a subset of) the
-        samples, best first: starting points for fits near shapes the decoder knows."""
-        if k <= 0:
-            return []
-        from touchsdf_recon.losses import clamped_l1
-
-        rng = np.random.default_rng(self.config.patches.seed)
-        pick = rng.choice(len(points), min(subset, len(points)), replace=False)
-        p = torch.as_tensor(points[pick], dtype=torch.float32)
-        s = torch.as_tensor(sdf[pick], dtype=torch.float32)
-        clamp = self.fit_config.clamp
-        losses = []
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
-                                             enabled=self.fit_config.bf16):
-            for codes in self.training_latents.split(32):  # batched passes, 32 codes each
-                pred = self.decoder(p.expand(len(codes), -1, -1), codes)
-                losses += [float(clamped_l1(row, s, clamp)) for row in pred]
-        order = np.argsort(losses, kind="stable")[:k]
-        return [self.training_latents[i].clone() for i in order]
+        """The ``k`` training codes that best explain the samples (latent_fit.best_codes)."""
+        return best_codes(self.decoder, self.training_latents, points, sdf, k, self.fit_config,
+                          subset, self.config.patches.seed)
 
     def mesh(self, resolution: int | None = None, final: bool = False) -> MeshResult:
         """Mesh of the current latent in the normalised frame (live or final settings)."""
