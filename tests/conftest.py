@@ -2,12 +2,46 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+from pathlib import Path
 
 import pytest
 
 # Never multicast to the network from tests, whatever the shell had.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+ROOT = Path(__file__).resolve().parents[1]
+# What every test module may import: the ROS 2 client library and messages (the venv's wheels),
+# the generated interfaces and helpers (the colcon install) and the project's packages.
+REQUIRED_MODULES = ("rclpy", "sensor_msgs.msg", "ament_index_python.packages", "touchsdf_msgs.msg",
+                    "touchsdf_msgs_py", "touchsdf_common", "touchsdf_objects", "touchsdf_sim",
+                    "touchsdf_perception", "touchsdf_recon", "touchsdf_bringup")
+SETUP_HINT = "run `make setup` once, then `source env.sh` in this shell (or use `make test`)"
+
+
+def environment_problems() -> list[str]:
+    """What is missing for the tests: modules that do not import, the install tree, the overlay."""
+    problems = []
+    for name in REQUIRED_MODULES:
+        try:
+            importlib.import_module(name)
+        except Exception as err:  # noqa: BLE001 - any failure to import is a broken environment
+            problems.append(f"cannot import {name} ({type(err).__name__}: {err})")
+    if not (ROOT / "install" / "setup.bash").is_file():
+        problems.append(f"no colcon install at {ROOT / 'install'}")
+    if "touchsdf_bringup" not in os.environ.get("AMENT_PREFIX_PATH", ""):
+        problems.append("the install overlay is not sourced (AMENT_PREFIX_PATH lacks touchsdf_*)")
+    return problems
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Refuse to start in a shell without the project's environment: without it whole modules
+    would fail to import or be skipped, which must never pass for a green run."""
+    problems = environment_problems()
+    if problems:
+        raise pytest.UsageError("the touchsdf-ros environment is not set up: "
+                                + "; ".join(problems) + f". {SETUP_HINT}")
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -6,12 +6,11 @@ import array
 
 import numpy as np
 import pytest
+import touchsdf_msgs_py as tm
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
-
-tm = pytest.importorskip("touchsdf_msgs_py", reason="needs the colcon install (source env.sh)")
-from sensor_msgs.msg import Image, PointCloud2, PointField  # noqa: E402
+from sensor_msgs.msg import Image, PointCloud2, PointField
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:

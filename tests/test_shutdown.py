@@ -12,11 +12,13 @@ saying it was interrupted and writing no results.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import signal
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +34,15 @@ UNCLEAN = ("Traceback", "terminate called", "core dumped", "Segmentation fault",
 
 
 # ------------------------------------------------------------------------------------ helpers
+def wait_for(condition: Callable[[], bool], timeout_s: float, what: Callable[[], str]) -> None:
+    """Poll condition until true; on timeout fail with what() (what did not happen)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"within {timeout_s:.0f} s: {what()}")
+        time.sleep(0.05)
+
+
 def _stat(pid: int) -> list[str] | None:
     """Fields of /proc/pid/stat after the command name (state first), None when gone."""
     try:
@@ -99,12 +110,36 @@ def interrupt(proc, sig: signal.Signals, timeout_s: float, expect_code: int = 0)
         + f"\n{log[-4000:]}")
     for word in UNCLEAN:
         assert word not in log, f"{proc.label} log has {word!r} after {sig.name}\n{log[-4000:]}"
-    deadline = time.monotonic() + 5.0
-    while survivors(children, proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    left = survivors(children, proc.pid)
-    assert not left, f"{proc.label} left {left} running after {sig.name}"
+    wait_for(lambda: not survivors(children, proc.pid), 5.0,
+             lambda: f"{proc.label} left {survivors(children, proc.pid)} running after {sig.name}")
     print(f"{proc.label}: {sig.name} -> exit {code} in {took:.2f} s")
+
+
+def in_timed_sleep(pid: int) -> bool:
+    """pid's main thread sleeps in the kernel's nanosleep (Python's time.sleep); where the kernel
+    hides wait channels (wchan reads 0), any sleeping state counts."""
+    try:
+        wchan = Path(f"/proc/{pid}/wchan").read_text().strip()
+    except OSError:
+        return False
+    if wchan in ("", "0"):
+        fields = _stat(pid)
+        return bool(fields) and fields[0] == "S"
+    return "nanosleep" in wchan
+
+
+def maps(pid: int, library: str) -> bool:
+    """pid has library loaded (a file of that name among its memory mappings)."""
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+def running_a_job(pid: int) -> bool:
+    """pid is an evaluate worker that has begun its run: it has loaded torch, what _one_run
+    imports first (evaluate itself does not, and its workers fork without it)."""
+    return maps(pid, "libtorch_cpu")
 
 
 def dent_image(size: int = 256) -> np.ndarray:
@@ -264,19 +299,27 @@ def test_bag_record_killed_leaves_a_bag_that_does_not_look_complete(ros_graph, t
 
 @pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: s.name)
 def test_bag_play_exits_0_promptly_while_waiting_for_the_next_message(ros_graph, sig):
-    """At 1/20 speed the bag's messages are ~20 s apart: the player must not finish the wait."""
+    """At 1/20 speed the bag's second message is ~50 s after its first: the player, asleep in
+    between, must end at once and publish nothing more."""
+    from touchsdf_bringup.bags import read_bag
     from touchsdf_msgs_py import topics as t
 
     from touchsdf_msgs.msg import ObjectInfo, TactileContact
 
-    ros_graph.collector("/touchsdf/tactile", TactileContact, t.TACTILE_QOS)
+    rate, prompt_s = 0.05, 5.0
+    first, second = [m.stamp_ns for m in itertools.islice(read_bag(SHIPPED_BAG), 2)]
+    gap_s = (second - first) * 1e-9 / rate
+    assert gap_s > 4 * prompt_s, f"the bag's second message is due {gap_s:.1f} s after its first"
+    contacts = ros_graph.collector("/touchsdf/tactile", TactileContact, t.TACTILE_QOS)
     objects = ros_graph.collector("/touchsdf/object", ObjectInfo, t.OBJECT_QOS)
-    play = ros_graph.start("touchsdf_bringup", "bag_play", str(SHIPPED_BAG), "--rate", "0.05",
+    play = ros_graph.start("touchsdf_bringup", "bag_play", str(SHIPPED_BAG), "--rate", str(rate),
                            "--wait-for-subscribers", "1")
-    objects.wait_for(1, timeout_s=60)  # the bag's first message: now the next is seconds away
-    time.sleep(0.5)
-    interrupt(play, sig, timeout_s=5)
-    assert "interrupted after" in play.log_text(), play.log_text()
+    objects.wait_for(1, timeout_s=60)  # the bag's first message
+    wait_for(lambda: in_timed_sleep(play.pid) or not play.alive(), 30,
+             lambda: f"bag_play to sleep until its next message\n{play.log_text()}")
+    interrupt(play, sig, timeout_s=prompt_s)
+    assert "interrupted after 1 message(s)" in play.log_text(), play.log_text()
+    assert not contacts.messages, "bag_play published the next message instead of stopping"
 
 
 # ------------------------------------------------------------------------------------ bringup
@@ -327,9 +370,11 @@ def test_evaluate_ends_its_workers_at_once_and_keeps_finished_runs(ros_graph, tm
     tool = ros_graph.start("touchsdf_bringup", "evaluate", "--categories", "mug", "bowl",
                            "--instances", "1000", "--touches", "40", "--workers", "2",
                            "--output", str(out), expect_exit=True)
-    ros_graph.wait_until(lambda: len(descendants(tool.pid)) >= 2 or not tool.alive(), 120,
-                         "evaluate to start its workers")
-    time.sleep(3.0)  # the workers are reconstructing now
+    ros_graph.wait_until(
+        lambda: sum(map(running_a_job, descendants(tool.pid))) >= 2 or not tool.alive(), 180,
+        "both evaluate workers to begin a run (torch loaded)")
+    assert not maps(tool.pid, "libtorch_cpu"), "evaluate loads torch itself: the wait proves nothing"
+    assert not list(out.glob("runs/*.json")), "a run finished already: nothing was interrupted"
     interrupt(tool, sig, timeout_s=30)
     assert "evaluate: interrupted" in tool.log_text(), tool.log_text()[-2000:]
     assert not (out / "results.csv").exists(), "an interrupted evaluation must not look complete"

@@ -277,7 +277,9 @@ def _mean(values: list[float]) -> float | None:
     return round(float(np.mean(values)), 4) if values else None
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The session's options from the command line (what main() and the launch-file test read),
+    with the defaults filled in; no value checks beyond argparse's (main() does those)."""
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     parser.add_argument("--object", default=DEFAULT_OBJECT)
     parser.add_argument("--touches", type=int, default=20)
@@ -316,6 +318,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.record_topics is None:
         args.record_topics = ["tactile", "object", "local_surface", "reconstruction"] + (
             ["tactile/raw", "tactile/pose"] if args.driver_style else [])
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
     from touchsdf_bringup.reconstruct_object import image_noise_m
 
     try:
