@@ -60,3 +60,17 @@ def test_code_defaults_equal_the_shipped_recon_yaml() -> None:
     differ = [f.name for f in dataclasses.fields(code)
               if getattr(code, f.name) != getattr(shipped, f.name)]
     assert not differ, f"ReconConfig defaults differ from config/recon.yaml in {differ}"
+
+
+def test_a_partial_recon_yaml_is_the_shipped_settings_plus_its_change(tmp_path) -> None:
+    """Sections a partial file leaves out (or names in part) keep the shipped values, not the
+    section dataclass's own defaults (the live meshing is 128^3 in recon.yaml, 256^3 in
+    MeshingConfig)."""
+    partial = tmp_path / "partial.yaml"
+    partial.write_text("cold_restarts: true\nlive_meshing: {bf16: false}\n")
+    got, shipped = ReconConfig.from_yaml(partial), ReconConfig.from_yaml()
+    want = dataclasses.replace(shipped, cold_restarts=True, live_meshing=dataclasses.replace(
+        shipped.live_meshing, bf16=False))
+    differ = [f.name for f in dataclasses.fields(got) if getattr(got, f.name) != getattr(want,
+                                                                                     f.name)]
+    assert not differ, f"a partial recon YAML changed {differ} beyond what it names"

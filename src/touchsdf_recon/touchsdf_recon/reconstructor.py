@@ -19,7 +19,7 @@ import torch
 
 from touchsdf_common.config import package_file
 from touchsdf_recon.active_touch import ActiveTouchConfig, prior_precision
-from touchsdf_recon.config_io import dataclass_from_dict, load_yaml
+from touchsdf_recon.config_io import dataclass_from_dict, dataclass_to_dict, load_yaml
 from touchsdf_recon.latent_fit import (
     FitConfig,
     FitResult,
@@ -136,8 +136,11 @@ class ReconConfig:
             "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
         }
         base = dataclass_from_dict(ReconConfig, data, where)
+        # a section's missing keys keep ReconConfig's values (= the shipped recon.yaml), so a
+        # partial file (config/ablations/) is the shipped settings plus what it names
         return dataclasses.replace(base, fit_overrides=dict(overrides), **{
-            name: dataclass_from_dict(cls, values, f"{where}:{name}")
+            name: dataclass_from_dict(cls, {**dataclass_to_dict(getattr(base, name)),
+                                            **(values or {})}, f"{where}:{name}")
             for name, (cls, values) in sections.items()})
 
     def resolved_model_dir(self) -> Path:

@@ -1,43 +1,5 @@
-# Experiment (docs/results.md, "Several starting codes"): recon.yaml with training_code_starts: 3.
-# evaluate ... --recon-config src/touchsdf_recon/config/ablations/recon_training_code_starts3.yaml
-# Reconstruction core (recon_node, reconstruct_object): how touches are fitted and meshed.
-# Units: the normalised object frame (bounding box centred, diagonal 1, SDF domain [-1, 1]^3);
-# world metres / scale = normalised units (scale 0.2 by default: 1 mm = 0.005).
-model_dir: ""              # empty: the shipped models/deepsdf_cpu (decoder.pt, latents.pt, card.json)
-num_threads: 2             # torch intra-op threads
-
-patches:
-  offsets: [0.01, -0.01]   # free-space samples p + eps*n (target SDF eps) added per surface point
-  max_points_per_patch: 500  # surface points kept per touch
-  max_outside_fraction: 0.05 # a patch with more points outside the box is rejected (bad pose?)
-  box_half_extent: 1.0
-  seed: 0
-
-support:                   # free space the placement implies (lower-bound samples of the fit);
-                           # off: it did not help the shipped prior on real meshes (results.md)
-  table: false             # nothing of the object lies below the table plane world z = table_z_m
-  table_z_m: 0.0           # the table top in the world frame (m); the simulator's is 0
-  mirrored_top: false      # nor above that plane mirrored through the known bbox centre
-                           # (true only for a known placement: ObjectInfo's pose = bbox centre)
-  samples: 2000            # lower-bound samples in all
-  band: 0.2                # slab thickness beyond each plane (normalised units; clamp 0.1)
-  seed: 0
-
-training_code_starts: 3    # extra fits per update, each started from one of the training codes
-                           # that best explain the samples; the lowest loss wins (0: off)
-
-latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",
-                           # from config/deepsdf_cpu.yaml), e.g. {max_iterations: 1000, lr: 5.0e-4}
-                           # for the paper's fixed recipe
-
-live_meshing:              # meshes published after every fit
-  resolution: 128
-  coarse_resolution: 16
-  mode: coarse_to_fine
-  bf16: true
-
-final_meshing:             # the `reconstruct` service and reconstruct_object
-  resolution: 256
-  coarse_resolution: 32
-  mode: coarse_to_fine
-  bf16: true
+# The shipped recon.yaml with one change (keys not named here keep the shipped values: the code's
+# defaults equal config/recon.yaml, tests/test_cold_restarts.py): every cold start also fits from
+# the 3 training codes that best explain the samples (docs/results.md, "Several starting codes").
+#   evaluate ... --recon-config src/touchsdf_recon/config/ablations/recon_training_code_starts3.yaml
+training_code_starts: 3
