@@ -253,7 +253,25 @@ def _baseline(name: str) -> tuple[Source, Source, Source]:
     return cd, Csv(MAIN, f"{name}_fscore_1pct"), Ratio(cd, Csv(MAIN, "chamfer_distance"))
 
 
+NEXT_REAL = "real_test_realprior_cold_codes3"  # the validated next prior + fit, real test split
+NEXT_UNSEEN = "unseen_realprior_cold_codes3"  # the same, unseen procedural objects
+
+
+def _next_row(stem: str, label: str) -> Figure:
+    """A row of results.md's table of the validated next configuration: F@1% at 5/10/20/40
+    touches and CD30k at 20 touches."""
+    return fig(RM, label + " | {} | {} | {} | {} | {} |",
+               *(Csv(stem, "fscore_1pct", t) for t in (5, 10, 20, 40)),
+               Csv(stem, "chamfer_distance_30k"))
+
+
 FIGURES: tuple[Figure, ...] = (
+    # results.md: the validated next configuration against the shipped one
+    _next_row(REAL, "| real test (10) | shipped"),
+    _next_row(NEXT_REAL, "| real test (10) | procedural + real train, cold restarts + 3 codes"),
+    _next_row(MAIN, "| unseen procedural (30) | shipped"),
+    _next_row(NEXT_UNSEEN, "| unseen procedural (30) | procedural + real train, cold restarts + "
+              "3 codes"),
     # README: the demo session and the headline
     fig(R, "after 20 touches F@1% {} and CD {} with 2048 samples",
         Json(DEMO, "fscore_1pct"), Json(DEMO, "chamfer_distance")),

@@ -47,6 +47,15 @@ class NodeHealth:
                 f"rejected a message ({cause}): {detail} - further '{cause}' rejections are only "
                 "counted (see /diagnostics)")
 
+    def frame_ok(self, header, expected: str, cause: str = "unknown_frame",
+                 what: str = "frame") -> bool:
+        """Whether a message's header names the one frame the node accepts; if not, it is
+        rejected under ``cause`` (the contract has one world frame; there is no TF here)."""
+        if header.frame_id == expected:
+            return True
+        self.reject(cause, f"{what} '{header.frame_id}', expected '{expected}'")
+        return False
+
     def problem(self, cause: str, detail: str, n: int = 1) -> None:
         """Count n faults that are not rejected messages (a failed disk write, messages lost in
         transport); log the first of each cause."""

@@ -128,9 +128,7 @@ class PerceptionNode(Node):
             self.health.reject("duplicate_touch_id", f"touch {msg.touch_id} of '{msg.object_id}'"
                                " arrived twice")
             return
-        if msg.header.frame_id != self.frame_id:
-            self.health.reject("unknown_frame", f"sensor_pose frame '{msg.header.frame_id}', "
-                               f"expected '{self.frame_id}'")
+        if not self.health.frame_ok(msg.header, self.frame_id, what="sensor_pose frame"):
             return
         try:
             image = image_to_array(msg.image)

@@ -170,9 +170,8 @@ class TactileBridgeNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         self.health.count("poses_received")
-        if msg.header.frame_id != self.frame_id:
-            self.health.reject("unknown_pose_frame", f"pose frame '{msg.header.frame_id}', "
-                               f"expected '{self.frame_id}'")
+        if not self.health.frame_ok(msg.header, self.frame_id, "unknown_pose_frame",
+                                    what="pose frame"):
             return
         try:
             pose = pose_to_matrix(msg.pose) @ self.offset

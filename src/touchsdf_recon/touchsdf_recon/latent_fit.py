@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,7 +103,9 @@ def initial_latent(
     return torch.randn(latent_size, generator=gen) * config.init_std
 
 
-def _check_inputs(points: np.ndarray | torch.Tensor, sdf: np.ndarray | torch.Tensor):
+def _check_inputs(points: np.ndarray | torch.Tensor, sdf: np.ndarray | torch.Tensor,
+                  lower_bound: np.ndarray | torch.Tensor | None = None):
+    """(points (N, 3), sdf (N,), lower-bound mask (N,) or None when none is set), checked."""
     p = torch.as_tensor(np.asarray(points, dtype=np.float32))
     s = torch.as_tensor(np.asarray(sdf, dtype=np.float32))
     if p.dim() != 2 or p.shape[1] != 3 or len(p) == 0:
@@ -111,7 +114,60 @@ def _check_inputs(points: np.ndarray | torch.Tensor, sdf: np.ndarray | torch.Ten
         raise ValueError(f"sdf must have shape ({len(p)},), got {tuple(s.shape)}")
     if not (torch.isfinite(p).all() and torch.isfinite(s).all()):
         raise ValueError("points or sdf contain NaN or inf")
-    return p.contiguous(), s.contiguous()
+    b = None
+    if lower_bound is not None:
+        b = torch.as_tensor(np.asarray(lower_bound, dtype=bool))
+        if b.shape != (len(p),):
+            raise ValueError(f"lower_bound must have shape ({len(p)},), got {tuple(b.shape)}")
+        if not bool(b.any()):
+            b = None
+    return p.contiguous(), s.contiguous(), b
+
+
+@contextmanager
+def _frozen(decoder: torch.nn.Module):
+    """The decoder in eval mode without weight gradients, restored afterwards."""
+    was_training = decoder.training
+    grad_flags = [p.requires_grad for p in decoder.parameters()]
+    decoder.eval()
+    for p in decoder.parameters():
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(decoder.parameters(), grad_flags, strict=True):
+            p.requires_grad_(flag)
+        decoder.train(was_training)
+
+
+def _subset(p_all, s_all, b_all, k: int, config: FitConfig, gen: torch.Generator):
+    """This iteration's samples: a random subset of k (all when k covers them)."""
+    n = len(p_all)
+    if k >= n:
+        return p_all, s_all, b_all
+    idx = (torch.randperm(n, generator=gen)[:k] if n <= config.full_pass_points
+           else torch.randint(0, n, (k,), generator=gen))
+    return p_all[idx], s_all[idx], None if b_all is None else b_all[idx]
+
+
+def _final_losses(decoder, latents: list[torch.Tensor], p_all, s_all, b_all, config: FitConfig,
+                  gen: torch.Generator) -> list[float]:
+    """The objective of each code on all samples (a fixed random subset of full_pass_points
+    when there are more)."""
+    if len(p_all) > config.full_pass_points:
+        keep = torch.randint(0, len(p_all), (config.full_pass_points,), generator=gen)
+        p_all, s_all = p_all[keep], s_all[keep]
+        b_all = None if b_all is None else b_all[keep]
+    finals = []
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+        for z in latents:
+            pred = torch.cat([decoder(c, z) for c in p_all.split(16384)])
+            finals.append(float(_fit_loss(pred, s_all, b_all, config.clamp)
+                                + latent_regulariser(z, config.reg_weight)))
+    for final in finals:
+        if not math.isfinite(final):
+            raise ValueError("latent fit diverged (non-finite loss)")
+    return finals
 
 
 def _fit_loss(pred: torch.Tensor, target: torch.Tensor, bound: torch.Tensor | None,
@@ -142,15 +198,7 @@ def fit_latent(
     """
     config = config or FitConfig()
     t0 = time.perf_counter()
-    p_all, s_all = _check_inputs(points, sdf)
-    b_all = None
-    if lower_bound is not None:
-        b_all = torch.as_tensor(np.asarray(lower_bound, dtype=bool))
-        if b_all.shape != (len(p_all),):
-            raise ValueError(f"lower_bound must have shape ({len(p_all)},), got "
-                             f"{tuple(b_all.shape)}")
-        if not bool(b_all.any()):
-            b_all = None
+    p_all, s_all, b_all = _check_inputs(points, sdf, lower_bound)
     latent_size = decoder.config.latent_size
     if init_latent is not None:
         z0 = init_latent.detach().float().reshape(-1).clone()
@@ -163,13 +211,6 @@ def fit_latent(
         max_it = config.max_iterations
         lr = config.lr
     latent = z0.requires_grad_(True)
-
-    was_training = decoder.training
-    grad_flags = [p.requires_grad for p in decoder.parameters()]
-    decoder.eval()
-    for p in decoder.parameters():
-        p.requires_grad_(False)
-
     opt = torch.optim.Adam([latent], lr=lr)
     sched = None
     if config.scheduler == "plateau":
@@ -182,15 +223,9 @@ def fit_latent(
     history: list[float] = []
     converged = False
     w = config.window
-    try:
+    with _frozen(decoder):
         for it in range(max_it):
-            if k < n:
-                idx = (torch.randperm(n, generator=gen)[:k] if n <= config.full_pass_points
-                       else torch.randint(0, n, (k,), generator=gen))
-                p, s = p_all[idx], s_all[idx]
-                b = None if b_all is None else b_all[idx]
-            else:
-                p, s, b = p_all, s_all, b_all
+            p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
                 pred = decoder(p, latent)
             loss = (_fit_loss(pred, s, b, config.clamp)
@@ -208,20 +243,7 @@ def fit_latent(
                     if before <= 0 or (before - recent) / before < config.tol:
                         converged = True
                         break
-        if n > config.full_pass_points:
-            keep = torch.randint(0, n, (config.full_pass_points,), generator=gen)
-            p_all, s_all = p_all[keep], s_all[keep]
-            b_all = None if b_all is None else b_all[keep]
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
-            pred = torch.cat([decoder(c, latent) for c in p_all.split(16384)])
-            reg = latent_regulariser(latent, config.reg_weight)
-            final = float(_fit_loss(pred, s_all, b_all, config.clamp) + reg)
-    finally:
-        for p, flag in zip(decoder.parameters(), grad_flags, strict=True):
-            p.requires_grad_(flag)
-        decoder.train(was_training)
-    if not math.isfinite(final):
-        raise ValueError("latent fit diverged (non-finite loss)")
+        final = _final_losses(decoder, [latent], p_all, s_all, b_all, config, gen)[0]
     return FitResult(
         latent=latent.detach().clone(),
         loss=final,
@@ -300,15 +322,7 @@ def fit_latents(
     if not starts:
         return []
     t0 = time.perf_counter()
-    p_all, s_all = _check_inputs(points, sdf)
-    b_all = None
-    if lower_bound is not None:
-        b_all = torch.as_tensor(np.asarray(lower_bound, dtype=bool))
-        if b_all.shape != (len(p_all),):
-            raise ValueError(f"lower_bound must have shape ({len(p_all)},), got "
-                             f"{tuple(b_all.shape)}")
-        if not bool(b_all.any()):
-            b_all = None
+    p_all, s_all, b_all = _check_inputs(points, sdf, lower_bound)
     latent_size = decoder.config.latent_size
     rows = []
     for start in starts:
@@ -322,11 +336,6 @@ def fit_latents(
     opt = torch.optim.Adam([{"params": [z], "lr": lr} for z, lr in zip(rows, lrs, strict=True)])
     plateaus = [_Plateau(config.lr_factor, config.lr_patience) for _ in starts]
 
-    was_training = decoder.training
-    grad_flags = [p.requires_grad for p in decoder.parameters()]
-    decoder.eval()
-    for p in decoder.parameters():
-        p.requires_grad_(False)
     gen = torch.Generator().manual_seed(config.seed)
     n = len(p_all)
     k = config.points_per_iteration if 0 < config.points_per_iteration < n else n
@@ -334,18 +343,12 @@ def fit_latents(
     converged = [False] * len(starts)
     active = list(range(len(starts)))
     w = config.window
-    try:
+    with _frozen(decoder):
         for it in range(max(max_its)):
             active = [i for i in active if it < max_its[i] and not converged[i]]
             if not active:
                 break
-            if k < n:
-                idx = (torch.randperm(n, generator=gen)[:k] if n <= config.full_pass_points
-                       else torch.randint(0, n, (k,), generator=gen))
-                p, s = p_all[idx], s_all[idx]
-                b = None if b_all is None else b_all[idx]
-            else:
-                p, s, b = p_all, s_all, b_all
+            p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
             codes = torch.stack([rows[i] for i in active])
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
                 pred = decoder(p.expand(len(active), -1, -1), codes)
@@ -369,25 +372,10 @@ def fit_latents(
                     before = float(np.mean(hist[-2 * w : -w]))
                     if before <= 0 or (before - recent) / before < config.tol:
                         converged[i] = True
-        if n > config.full_pass_points:
-            keep = torch.randint(0, n, (config.full_pass_points,), generator=gen)
-            p_all, s_all = p_all[keep], s_all[keep]
-            b_all = None if b_all is None else b_all[keep]
-        finals = []
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
-            for z in rows:
-                pred = torch.cat([decoder(c, z) for c in p_all.split(16384)])
-                finals.append(float(_fit_loss(pred, s_all, b_all, config.clamp)
-                                    + latent_regulariser(z, config.reg_weight)))
-    finally:
-        for p, flag in zip(decoder.parameters(), grad_flags, strict=True):
-            p.requires_grad_(flag)
-        decoder.train(was_training)
+        finals = _final_losses(decoder, rows, p_all, s_all, b_all, config, gen)
     elapsed = time.perf_counter() - t0
     results = []
     for z, final, hist, conv in zip(rows, finals, histories, converged, strict=True):
-        if not math.isfinite(final):
-            raise ValueError("latent fit diverged (non-finite loss)")
         results.append(FitResult(latent=z.detach().clone(), loss=final, iterations=len(hist),
                                  time_s=elapsed, loss_history=hist, converged=conv))
     return results

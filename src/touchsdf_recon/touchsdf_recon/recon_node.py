@@ -214,9 +214,7 @@ class ReconNode(Node):
 
     def _on_patch(self, msg: LocalSurface) -> None:
         self.health.count("received")
-        if msg.header.frame_id != self.frame_id:
-            self.health.reject("unknown_frame", f"frame '{msg.header.frame_id}', expected "
-                               f"'{self.frame_id}'")
+        if not self.health.frame_ok(msg.header, self.frame_id):
             return
         count = msg.points.width * msg.points.height
         if count > MAX_POINTS_PER_PATCH:
