@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Regenerate every table of docs/results.md with the shipped models (run once per change of
-# shipped model, in the background: about 50 minutes on 2 cores). Each command's wall time goes
+# shipped model, in the background: hours on 2 cores; every evaluate resumes where it stopped, so
+# an interrupted run continues when started again). Each command's wall time goes
 # to runs/regenerate_times.txt; per-run CSVs are copied to docs/results/, figures to docs/figures/.
 #   nohup bash tools/regenerate_results.sh > runs/regenerate.log 2>&1 &
 # EXTRA_PRIORS: model folders to compare with the shipped one (real test split, unseen objects).
@@ -9,8 +10,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 set +u; source env.sh >/dev/null; set -u
 mkdir -p runs docs/results docs/figures
-TIMES=runs/regenerate_times.txt
-: > "$TIMES"
+TIMES=runs/regenerate_times.txt  # appended: a resumed or partial run (ONLY) keeps the earlier lines
+echo "# $(date -u +%FT%TZ) ONLY=${ONLY:-all} at $(git rev-parse --short HEAD 2>/dev/null || echo ?)" >> "$TIMES"
 
 RAN=0  # whether the last step ran (keep copies only its outputs)
 timed() {  # timed NAME COMMAND...: run, log the wall time
