@@ -233,7 +233,7 @@ def fig(doc: str, text: str, *sources: Source) -> Figure:
 
 # ------------------------------------------------------------------------------------- registry
 
-R, RM = "README.md", "docs/results.md"
+R, RM, SIM = "README.md", "docs/results.md", "docs/simulator.md"
 MAIN = "unseen_cnn_accessible"  # the main table: 30 unseen procedural objects, warm chain
 REAL = "real_test_cnn_accessible"  # the 10 real test meshes, shipped prior
 DEMO = "bags/mug_1003_20touches.metrics.json"
@@ -266,6 +266,15 @@ def _next_row(stem: str, label: str) -> Figure:
 
 
 FIGURES: tuple[Figure, ...] = (
+    # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
+    fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
+        Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),
+    fig(SIM, "| penetration maps, PyBullet getCameraImage (TinyRenderer) | {} images/s |",
+        Bench(TACTILE, r"PyBullet TinyRenderer\s+:.*?([\d.]+) CPU")),
+    fig(SIM, "| touches, whole surface (floating) | {} touches/s |",
+        Bench(TACTILE, r"whole surface \(floating\)\s+:.*?([\d.]+) CPU")),
+    fig(SIM, "| touches, accessible (xarm6, iterated IK) | {} touches/s |",
+        Bench(TACTILE, r"accessible \(xarm6 IK\)\s+:.*?([\d.]+) CPU")),
     # results.md: the validated next configuration against the shipped one
     _next_row(REAL, "| real test (10) | shipped"),
     _next_row(NEXT_REAL, "| real test (10) | procedural + real train, cold restarts + 3 codes"),
