@@ -3,6 +3,8 @@
 # world metres / scale = normalised units (scale 0.2 by default: 1 mm = 0.005).
 model_dir: ""              # empty: the shipped models/deepsdf_cpu (decoder.pt, latents.pt, card.json)
 num_threads: 2             # torch intra-op threads
+sensor_config: ""          # sensor geometry YAML ('tactip:' section) for active touch's press
+                           # test; empty: touchsdf_common's config/tactip.yaml, as perception
 
 patches:
   offsets: [0.01, -0.01]   # free-space samples p + eps*n (target SDF eps) added per surface point
@@ -65,10 +67,10 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   patch_points: 8          # patch points in the information estimate (centre + ring)
   max_patch_deviation_m: 0.002  # predicted surface farther from the patch disc: an edge, skip
   suggestion_spacing_m: 0.015   # suggestions at least this far apart
-  sensor_radius_m: 0.02    # the press must fit the predicted shape: the sensor centre, from
-  body_length_m: 0.07      # contact to the body's end, keeps approach_clearance x the radius
-  approach_samples: 8      # from the surface (8 samples; the SDF saturates at the fit's clamp),
-  approach_clearance: 0.8  # and points 1 mm under the patch disc are inside (not a rim)
+  approach_samples: 8      # the press must fit the predicted shape: the sensor centre, from
+  approach_clearance: 0.8  # contact to the body's end (sensor_config), keeps approach_clearance
+                           # x the skin radius from the surface (8 samples; the SDF saturates at
+                           # the fit's clamp), and points 1 mm under the patch disc are inside
   min_separation_m: 0.01   # from every touched point
   min_height_m: 0.02       # above the table (lower side touches put the sensor into it)
   min_normal_z: -0.2       # outward normal's world z at least this (no touch from below)

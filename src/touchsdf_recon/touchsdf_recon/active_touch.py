@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
+from touchsdf_common.tactip import TacTipGeometry
 
 
 @dataclass(frozen=True)
@@ -49,11 +50,9 @@ class ActiveTouchConfig:
     max_patch_deviation_m: float = 0.002  # surface farther from the patch disc: an edge, skip
     suggestion_spacing_m: float = 0.015  # suggestions at least this far apart
     # The press must fit the predicted shape (approachable()): the sensor centre, from contact
-    # to body_length_m behind, keeps approach_clearance x sensor_radius_m from the surface (the
-    # decoder's SDF saturates at the fit's clamp, 0.1 = 20 mm at 0.2 m), and the patch is held
-    # up.
-    sensor_radius_m: float = 0.02  # the TacTip skin radius
-    body_length_m: float = 0.07  # the sensor body behind the skin
+    # to the body's end (the sensor geometry: touchsdf_common's tactip.yaml), keeps
+    # approach_clearance x the skin radius from the surface (the decoder's SDF saturates at the
+    # fit's clamp, 0.1 = 20 mm at 0.2 m), and the patch is held up.
     approach_samples: int = 8
     approach_clearance: float = 0.8
     min_separation_m: float = 0.01  # from every touched point (metres)
@@ -70,16 +69,15 @@ class ActiveTouchConfig:
         if self.patch_points < 2:
             raise ValueError("active_touch.patch_points must be >= 2 (a centre and a ring)")
         for name in ("near_surface", "on_surface", "noise_std_m", "patch_radius_m",
-                     "max_patch_deviation_m", "suggestion_spacing_m", "sensor_radius_m",
-                     "approach_clearance"):
+                     "max_patch_deviation_m", "suggestion_spacing_m", "approach_clearance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"active_touch.{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.prior_shrinkage <= 1:
             raise ValueError("active_touch.prior_shrinkage must be in [0, 1]")
         if not -1 <= self.min_normal_z <= 1:
             raise ValueError("active_touch.min_normal_z must be in [-1, 1]")
-        if self.projection_steps < 0 or self.min_separation_m < 0 or self.body_length_m < 0:
-            raise ValueError("active_touch.projection_steps, min_separation_m and body_length_m "
+        if self.projection_steps < 0 or self.min_separation_m < 0:
+            raise ValueError("active_touch.projection_steps and min_separation_m "
                              "must be >= 0")
 
 
@@ -230,17 +228,19 @@ def spread_out(points: np.ndarray, count: int, spacing: float) -> np.ndarray:
 
 def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray,
                  normals: np.ndarray, config: ActiveTouchConfig, scale_m: float,
-                 clamp: float = 0.1) -> np.ndarray:
+                 clamp: float = 0.1, sensor: TacTipGeometry | None = None) -> np.ndarray:
     """Mask of candidates the sensor can press along their normal on the predicted shape: its
-    centre, from contact (``sensor_radius_m`` out) to ``body_length_m`` behind, stays
+    centre, from contact (the skin radius out) to the body length behind (``sensor``: the
+    shared TacTip geometry by default), stays
     ``approach_clearance`` x its radius from the predicted surface (else the body enters the
     object: inside a mug, under a handle), and the surface holds up the whole patch (points
     1 mm under its disc are inside; on a rim they are not, and the contact grazes). ``clamp``:
     the decoder's SDF clamp (the fit recipe's), beyond which its SDF says only "far"."""
     if not len(points):
         return np.zeros(0, bool)
-    radius = config.sensor_radius_m / scale_m
-    d = radius + np.linspace(0.0, config.body_length_m / scale_m, config.approach_samples)
+    sensor = sensor or TacTipGeometry.from_yaml()
+    radius = sensor.skin_radius_m / scale_m
+    d = radius + np.linspace(0.0, sensor.body_length_m / scale_m, config.approach_samples)
     axis = points[:, None] + d[None, :, None] * normals[:, None]
     under = patch_discs(points, normals, config.patch_radius_m / scale_m,
                         config.patch_points)[:, 1:] - 0.001 / scale_m * normals[:, None]

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from touchsdf_common.tactip import TacTipGeometry
 
 from touchsdf_common.config import package_file
 from touchsdf_recon.active_touch import ActiveTouchConfig, prior_precision
@@ -119,6 +120,7 @@ class ReconConfig:
         default_factory=lambda: MeshingConfig(resolution=128, coarse_resolution=16))
     final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
     num_threads: int = 2
+    sensor_config: str = ""  # sensor geometry YAML for active touch; empty: the shared tactip.yaml
 
     @staticmethod
     def from_yaml(path: str | os.PathLike | None = None) -> ReconConfig:
@@ -195,6 +197,7 @@ class Reconstructor:
         self.searched_at = 0
         self.last_placement_fit: PlacementFit | None = None
         self._prior_precision: torch.Tensor | None = None
+        self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
 
     @property

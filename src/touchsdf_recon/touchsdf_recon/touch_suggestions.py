@@ -69,7 +69,7 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
     if len(keep) > 2 * cfg.candidates:
         keep = np.sort(rng.choice(keep, 2 * cfg.candidates, replace=False))
     keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
-                             scale, recon.fit_config.clamp)]
+                             scale, recon.fit_config.clamp, recon.sensor)]
     if len(keep) > cfg.candidates:
         keep = np.sort(rng.choice(keep, cfg.candidates, replace=False))
     ranked: TouchCandidates = rank_touches(
