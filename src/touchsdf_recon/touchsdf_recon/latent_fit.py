@@ -352,10 +352,9 @@ def fit_latents(
             codes = torch.stack([rows[i] for i in active])
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
                 pred = decoder(p.expand(len(active), -1, -1), codes)
-            r = pred.float().clamp(-config.clamp, config.clamp) - s.float().clamp(
-                -config.clamp, config.clamp)
-            per_row = (r.abs() if b is None else torch.where(b, torch.relu(-r), r.abs())
-                       ).mean(dim=1) + config.reg_weight * codes.float().pow(2).sum(dim=1)
+            per_row = torch.stack([  # each row's objective, exactly as fit_latent's
+                _fit_loss(pred[j], s, b, config.clamp)
+                + latent_regulariser(rows[i], config.reg_weight) for j, i in enumerate(active)])
             opt.zero_grad(set_to_none=True)
             per_row.sum().backward()  # rows are independent: each gets its own gradient
             opt.step()

@@ -118,8 +118,13 @@ class ReconSession:
             self.suggestion = None
             recovered = self._open_store(info)
         self.events.count("objects")
-        self.worker.submit(lambda: setattr(self, "_refit", self._refit or recovered > 0))
+        # wake the worker: patches queued before the object can be fitted now, and recovered
+        # touches are fitted without waiting for a new one
+        self.worker.submit(lambda: self._due_refit(recovered > 0))
         return ObjectChange("new", recovered)
+
+    def _due_refit(self, due: bool) -> None:  # holds the worker's condition
+        self._refit = self._refit or due
 
     def queue_patch(self, patch: IncomingPatch) -> None:
         """Queue a patch for the next fit (the worker absorbs it)."""
