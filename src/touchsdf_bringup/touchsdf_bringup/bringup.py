@@ -30,6 +30,7 @@ import numpy as np
 from touchsdf_sim.object_args import add_object_options, parse_size
 
 from touchsdf_bringup.processes import NodeSpec, ProcessGroup, share_file
+from touchsdf_bringup.spinner import BackgroundSpinner
 
 DEFAULT_OBJECT = "mug:1003"  # a procedural mug never used in training (instances >= 1000)
 
@@ -98,7 +99,6 @@ class SessionProbe:
 
     def __init__(self) -> None:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         from touchsdf_msgs_py import topics as t
 
@@ -120,16 +120,7 @@ class SessionProbe:
         self.node.create_subscription(LocalSurface, t.LOCAL_SURFACE, self._on_patch,
                                       t.LOCAL_SURFACE_QOS)
         self.node.create_subscription(ObjectInfo, t.OBJECT, self._on_object, t.OBJECT_QOS)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown while spinning
-            pass
+        self.spinner = BackgroundSpinner(self.node)
 
     def _on_recon(self, msg) -> None:
         with self.lock:
@@ -167,12 +158,7 @@ class SessionProbe:
         return future.result()
 
     def close(self) -> None:
-        import rclpy
-
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=5.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown()
+        self.spinner.close()
 
 
 def write_results(probe: SessionProbe, final, output: Path, args, wall_s: float) -> dict:

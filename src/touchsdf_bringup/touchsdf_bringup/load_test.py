@@ -80,11 +80,11 @@ def run(rate_hz: float, duration_s: float, output: Path, *, object_spec: str = "
     """The whole load test; returns the report (also written to output/load_test.json)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
     from touchsdf_msgs_py import array_to_image, matrix_to_pose
     from touchsdf_msgs_py import topics as contract
 
     from touchsdf_bringup.processes import NodeSpec, ProcessGroup
+    from touchsdf_bringup.spinner import BackgroundSpinner
     from touchsdf_msgs.msg import ObjectInfo, TactileContact
 
     output.mkdir(parents=True, exist_ok=True)
@@ -111,10 +111,7 @@ def run(rate_hz: float, duration_s: float, output: Path, *, object_spec: str = "
                              contract.DIAGNOSTICS_QOS)
     contact_pub = node.create_publisher(TactileContact, contract.TACTILE, contract.TACTILE_QOS)
     object_pub = node.create_publisher(ObjectInfo, contract.OBJECT, contract.OBJECT_QOS)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = BackgroundSpinner(node)
     group = ProcessGroup(output, echo=echo)
     samples: dict[str, list[NodeSample]] = {s.name: [] for s in specs}
     report: dict = {"rate_hz": rate_hz, "duration_s": duration_s, "object": object_spec,
@@ -191,9 +188,7 @@ def run(rate_hz: float, duration_s: float, output: Path, *, object_spec: str = "
             report.setdefault("peak_rss_mb", {})[name] = rss_mb(proc.pid)[1]
     finally:
         codes = group.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        spinner.close()
     report["exit_codes"] = codes
     report.update(_summarise(samples, total))
     (output / "load_test.json").write_text(json.dumps(report, indent=1, default=str) + "\n")

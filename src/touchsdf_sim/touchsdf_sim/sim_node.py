@@ -318,11 +318,18 @@ class SimNode(Node):
             return None, None
         if step.kind == "answer":
             return self._touch_suggested(step.response)
-        self.health.count("active_fallback_random")
         self.get_logger().warning(f"active: no suggestion in {timeout_s:.0f} s ({step.why}); "
                                   "touching at random")
         self.attempts += 1
-        return self._run_touch()
+        return self._fallback_touch()
+
+    def _fallback_touch(self):
+        """A random touch instead of a suggested one; counted only when it is published (a
+        fallback that misses is retried, and counting it too would count touches twice)."""
+        result, msg = self._run_touch()
+        if msg is not None:
+            self.health.count("active_fallback_random")
+        return result, msg
 
     def _touch_suggested(self, response: SuggestTouch.Response):
         """Try recon's candidates best first; random when none of them works."""
@@ -346,11 +353,10 @@ class SimNode(Node):
         if result is not None:
             self.health.count("active_touches")
             return result, self._publish_touch(result)
-        self.health.count("active_fallback_random")
         self.get_logger().info(f"active: none of {count} suggested targets worked "
                                f"({', '.join(f'{k}: {v}' for k, v in reasons.items())}); "
                                "touching at random")
-        return self._run_touch()
+        return self._fallback_touch()
 
     def _on_touch(self, request: Touch.Request, response: Touch.Response) -> Touch.Response:
         point = normal = None
