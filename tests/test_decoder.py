@@ -173,5 +173,12 @@ def test_shipped_cpu_model_matches_its_config():
     assert decoder.config == spec.decoder, "shipped decoder.pt is not the deepsdf_cpu.yaml decoder"
     assert card["spec_digest"] == spec.digest(), "deepsdf_cpu.yaml changed since training"
     latents, ids = load_latents(model_dir)
-    assert latents.shape == (len(ids), spec.decoder.latent_size) and len(ids) == 150
-    assert all(int(s.split(":")[1]) < 500 for s in ids), "training objects must be 0..499"
+    assert latents.shape == (len(ids), spec.decoder.latent_size)
+    assert ids == list(spec.data.objects), "the training objects must be the spec's"
+    from touchsdf_objects.mesh_sources import real_objects
+
+    split = {o.spec: o.split for o in real_objects()}
+    procedural = [s for s in ids if s not in split]
+    assert len(procedural) == 150 and all(int(s.split(":")[1]) < 500 for s in procedural), \
+        "procedural training objects must be instances 0..499"
+    assert {split[s] for s in ids if s in split} == {"train"}, "a real test mesh was trained on"

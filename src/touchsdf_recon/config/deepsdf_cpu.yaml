@@ -1,25 +1,41 @@
-# DeepSDF experiment spec: the `cpu` configuration. Trains in under 60 minutes on 2 shared CPU
-# cores on 6 categories x 25 procedural training objects (data/sdf, see sdf_data.yaml).
-# Train:  train_deepsdf --experiment runs/deepsdf_cpu --spec src/touchsdf_recon/config/deepsdf_cpu.yaml
+# DeepSDF experiment spec: the shipped `cpu` prior (models/deepsdf_cpu). The 150 procedural training
+# objects (6 categories x 25) and the 16 real train-split meshes (config/real_objects.yaml), in
+# each category's canonical frame; the same decoder and recipe as the procedural-only prior
+# (ablations/deepsdf_cpu_procedural.yaml, which says why each differs from deepsdf_paper.yaml),
+# but 5120 samples per object per epoch so 166 objects train within 60 minutes on 2 cores.
+# Data:   make_sdf_dataset --objects src/touchsdf_recon/config/sdf_data_real.yaml --output data/sdf_real --workers 2
+# Train:  train_deepsdf --experiment runs/deepsdf_cpu --spec src/touchsdf_recon/config/deepsdf_cpu.yaml --threads 1
+#         (1911 s with 1 thread; docs/results.md, "Real objects")
 # Units: the normalised object frame (bounding box centred, diagonal 1, SDF domain [-1, 1]^3).
-# Differences from deepsdf_paper.yaml, and why:
-#  * width 256 instead of 512: 4x fewer FLOPs per point (measured 8x256 bf16 train step ~0.1 s
-#    per 16k points vs ~0.4 s for 8x512) and 3-4x faster test-time fits and meshing;
-#    150 training shapes do not need the paper's capacity. Input, encoding, depth, skip and
-#    latent size stay as in Table 2 (the skip layer's predecessor is 256 - 188 = 68 wide).
-#  * bf16 autocast (AMX on this CPU): ~2.5x faster training steps; the loss, the positional
-#    encoding and the optimiser state stay float32.
-#  * 6144 samples per object per epoch (of 35000) and batches of 8192 points: the same 150
-#    epochs at ~1/6 of the paper's point count, fitting the time budget (~20 s per epoch with 1
-#    thread while other jobs share the cores).
-#  * network lr 5e-4 instead of 1e-5: DeepSDF's own value. With ~17k optimiser steps (vs the
-#    paper's GPU schedule over all points) 1e-5 would move each weight by at most ~0.17 in
-#    total, far too little to learn 150 shapes; 5e-4 trains without the clamp dying
-#    (predictions beyond +-0.1 get no gradient, so far larger rates are risky).
 
 data:
-  dir: data/sdf            # folder written by make_sdf_dataset (sdf_data.yaml: 150 objects)
-  objects: []              # [] = all objects of the dataset
+  dir: data/sdf_real       # folder written by make_sdf_dataset (sdf_data_real.yaml)
+  objects: ["bowl:0", "bowl:1", "bowl:2", "bowl:3", "bowl:4", "bowl:5", "bowl:6", "bowl:7",
+            "bowl:8", "bowl:9", "bowl:10", "bowl:11", "bowl:12", "bowl:13", "bowl:14", "bowl:15",
+            "bowl:16", "bowl:17", "bowl:18", "bowl:19", "bowl:20", "bowl:21", "bowl:22",
+            "bowl:23", "bowl:24", "bottle:0", "bottle:1", "bottle:2", "bottle:3", "bottle:4",
+            "bottle:5", "bottle:6", "bottle:7", "bottle:8", "bottle:9", "bottle:10", "bottle:11",
+            "bottle:12", "bottle:13", "bottle:14", "bottle:15", "bottle:16", "bottle:17",
+            "bottle:18", "bottle:19", "bottle:20", "bottle:21", "bottle:22", "bottle:23",
+            "bottle:24", "camera:0", "camera:1", "camera:2", "camera:3", "camera:4", "camera:5",
+            "camera:6", "camera:7", "camera:8", "camera:9", "camera:10", "camera:11",
+            "camera:12", "camera:13", "camera:14", "camera:15", "camera:16", "camera:17",
+            "camera:18", "camera:19", "camera:20", "camera:21", "camera:22", "camera:23",
+            "camera:24", "jar:0", "jar:1", "jar:2", "jar:3", "jar:4", "jar:5", "jar:6", "jar:7",
+            "jar:8", "jar:9", "jar:10", "jar:11", "jar:12", "jar:13", "jar:14", "jar:15",
+            "jar:16", "jar:17", "jar:18", "jar:19", "jar:20", "jar:21", "jar:22", "jar:23",
+            "jar:24", "guitar:0", "guitar:1", "guitar:2", "guitar:3", "guitar:4", "guitar:5",
+            "guitar:6", "guitar:7", "guitar:8", "guitar:9", "guitar:10", "guitar:11",
+            "guitar:12", "guitar:13", "guitar:14", "guitar:15", "guitar:16", "guitar:17",
+            "guitar:18", "guitar:19", "guitar:20", "guitar:21", "guitar:22", "guitar:23",
+            "guitar:24", "mug:0", "mug:1", "mug:2", "mug:3", "mug:4", "mug:5", "mug:6", "mug:7",
+            "mug:8", "mug:9", "mug:10", "mug:11", "mug:12", "mug:13", "mug:14", "mug:15",
+            "mug:16", "mug:17", "mug:18", "mug:19", "mug:20", "mug:21", "mug:22", "mug:23",
+            "mug:24", "objsim:mug", "ycb:019_pitcher_base", "objsim:bowl",
+            "ycb:021_bleach_cleanser", "ycb:022_windex_bottle", "ycb:002_master_chef_can",
+            "ycb:007_tuna_fish_can", "ycb:010_potted_meat_can", "ycb:065-a_cups",
+            "ycb:065-c_cups", "ycb:065-e_cups", "ycb:065-g_cups", "ycb:065-i_cups",
+            "ycb:065-j_cups", "objsim:cup", "objsim:camera"]
 
 decoder:
   latent_size: 128         # latent code z (Table 2)
@@ -36,7 +52,7 @@ decoder:
 training:
   epochs: 150
   batch_points: 8192       # points per optimiser step
-  samples_per_shape: 6144  # drawn per object per epoch, half inside / half outside
+  samples_per_shape: 5120  # drawn per object per epoch, half inside / half outside
   balance_signs: true
   lr_network: 5.0e-4       # Adam, decoder (see header)
   lr_latent: 1.0e-3        # Adam, latent codes (as the paper)

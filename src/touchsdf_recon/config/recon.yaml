@@ -23,10 +23,10 @@ support:                   # free space the placement implies (lower-bound sampl
   band: 0.2                # slab thickness beyond each plane (normalised units; clamp 0.1)
   seed: 0
 
-training_code_starts: 0    # at every cold start (the first fit, and each cold restart) also fit
+training_code_starts: 3    # at every cold start (the first fit, and each cold restart) also fit
                            # from the training codes that best explain the samples, in one
                            # batched fit with the mean code; the lowest loss wins (0: off)
-cold_restarts: false       # when the touch count has doubled since the last cold start, also fit
+cold_restarts: true        # when the touch count has doubled since the last cold start, also fit
                            # from the mean code and keep the lower loss (a warm chain can stay in
                            # a shape mode the touches have left behind); known placement only
 

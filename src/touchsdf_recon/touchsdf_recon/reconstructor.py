@@ -103,15 +103,15 @@ class ReconConfig:
     fit_overrides: dict = field(default_factory=dict)
     patches: PatchSampling = field(default_factory=PatchSampling)
     support: SupportPrior = field(default_factory=SupportPrior)
-    # Latent hypotheses per fit beyond the usual one (warm from the last fit, or cold from the
-    # mean code): the training codes that best explain the samples, each fitted from there with
-    # the warm recipe; the lowest final loss wins. 0 = off (the shipped behaviour).
-    training_code_starts: int = 0
+    # At every cold start, starts beyond the mean code: the training codes that best explain the
+    # samples, each fitted with the warm recipe in the same batch; the lowest final loss wins
+    # (0 = off). Shipped 3: docs/results.md, "Real objects".
+    training_code_starts: int = 3
     # A warm-started chain can stay in a shape mode the touches have left behind (a bottle
     # without its neck after the neck was touched). With cold_restarts, whenever the touch count
     # has doubled since the last cold start (1, 2, 4, 8, ...), a fit from the mean code runs
-    # beside the warm one and the lower loss wins. Known placement only; off by default.
-    cold_restarts: bool = False
+    # beside the warm one and the lower loss wins. Known placement only; shipped on.
+    cold_restarts: bool = True
     # known: the told placement (ObjectInfo) is the truth; estimate: fitted with the shape
     placement: PlacementConfig = field(default_factory=PlacementConfig)
     # where to touch next (issue #14): candidate touches scored by the shape's uncertainty
