@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 20116097159
+    nanoseconds: 21218353926
   files:
   - duration:
-      nanoseconds: 20116097159
-    message_count: 157
+      nanoseconds: 21218353926
+    message_count: 161
     path: bag.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797418486498375060
-  message_count: 157
+      nanoseconds_since_epoch: 1797432140868915432
+  message_count: 161
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797418486498375060
+    nanoseconds_since_epoch: 1797432140868915432
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 78
+  - message_count: 80
     topic_metadata:
       name: /touchsdf/tactile/raw
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Image
       type_description_hash: 
         RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-  - message_count: 78
+  - message_count: 80
     topic_metadata:
       name: /touchsdf/tactile/pose
       offered_qos_profiles:
