@@ -3,9 +3,10 @@
 
     python tools/real_object_tables.py            # prints the tables (paste into results.md)
 
-Reads real_test_cnn_accessible.csv (the shipped prior) and real_test_<model>.csv /
-unseen_<model>.csv for each experiment prior that tools/regenerate_results.sh evaluated, and
-unseen_cnn_accessible.csv (the main table) for the warm chain's 20-touch means.
+Reads real_test_cnn_accessible.csv (the shipped prior and fit), real_test_<model>.csv /
+unseen_<model>.csv for each experiment prior that tools/regenerate_results.sh evaluated, the
+*_shipped_before.csv rows of the configuration shipped until the real-train prior (kept from its
+own regeneration), and unseen_cnn_accessible.csv (the main table) for the chain's 20-touch means.
 Means over objects; "±" is the population std (numpy's default).
 """
 
@@ -20,16 +21,21 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results"
-PRIORS = {  # CSV stem -> label
-    "real_test_cnn_accessible": "shipped (procedural only)",
-    "real_test_deepsdf_cpu_real": "procedural + real train",
-    "real_test_deepsdf_cpu_real_aug": "procedural + real train + augmentation",
+PRIORS = {  # CSV stem -> label (prior, fit)
+    "real_test_shipped_before": "procedural prior, warm chain (shipped before)",
+    "real_test_deepsdf_cpu_real": "procedural + real train, warm chain",
+    "real_test_deepsdf_cpu_real_aug": "procedural + real train + augmentation, warm chain",
+    "real_test_deepsdf_cpu_procedural": "procedural prior, cold restarts + 3 codes",
+    "real_test_cnn_accessible": "**shipped**: procedural + real train, cold restarts + 3 codes",
 }
 UNSEEN = {  # one cold fit at 20 touches (evaluate --touches 20), the same for every prior
-    "unseen_cold_fit": "shipped (procedural only)",
-    "unseen_deepsdf_cpu_real": "procedural + real train",
-    "unseen_deepsdf_cpu_real_aug": "procedural + real train + augmentation",
+    "unseen_cold_fit_shipped_before": "procedural prior, mean code (shipped before)",
+    "unseen_deepsdf_cpu_real": "procedural + real train, mean code",
+    "unseen_deepsdf_cpu_real_aug": "procedural + real train + augmentation, mean code",
+    "unseen_deepsdf_cpu_procedural": "procedural prior, mean code + 3 training codes",
+    "unseen_cold_fit": "**shipped**: procedural + real train, mean code + 3 training codes",
 }
+BY_CATEGORY = ("real_test_shipped_before", "real_test_cnn_accessible")  # per-category tables
 
 
 def rows(stem: str) -> list[dict]:
@@ -99,8 +105,8 @@ def main() -> int:
         if data:
             out.append(f"| {label} | {mean([r['fscore_1pct'] for r in data]):.3f} | "
                        f"{mean([r['chamfer_distance_30k'] for r in data]):.5f} |")
-    for stem, label in PRIORS.items():
-        data = rows(stem)
+    for stem in BY_CATEGORY:
+        data, label = rows(stem), PRIORS[stem]
         if not data:
             continue
         out += ["", f"{label}: F@1% by category and touches:", "",
