@@ -315,13 +315,47 @@ def ensure_bag_ground_truth(bag: Path) -> Path:
     return path.parent
 
 
+def recon_status(diagnostics: MessageCollector) -> dict[str, str]:
+    """recon_node's latest diagnostics values (empty before the first)."""
+    for msg in reversed(diagnostics.messages):
+        for status in msg.status:
+            if status.name.endswith("recon_node"):
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def final_reconstruction(ros_graph: RosGraph, recons: MessageCollector, n: int,
+                         timeout_s: float = 900.0):
+    """The last reconstruction recon_node publishes from ``n`` touches.
+
+    A fit is published at once and again when a restart of it wins (recon_session.update), so
+    this waits until recon's diagnostics say the touches are all in (``touches`` n, ``fitting``
+    0) and every publication counted there (``fits`` + ``restarts_won``) has arrived; ``recons``
+    must have been collecting since before recon_node started.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    from touchsdf_msgs_py import topics as t
+
+    diagnostics = ros_graph.collector("/diagnostics", DiagnosticArray, t.DIAGNOSTICS_QOS)
+
+    def done() -> bool:
+        status = recon_status(diagnostics)
+        if not status or int(float(status.get("touches", -1))) != n:
+            return False
+        published = int(status.get("fits", 0)) + int(status.get("restarts_won", 0))
+        return float(status.get("fitting", 1)) == 0 and len(recons.messages) >= published
+
+    ros_graph.wait_until(done, timeout_s, f"recon_node idle after fitting all {n} touches "
+                         f"(diagnostics: {recon_status(diagnostics)})")
+    return [r for r in recons.messages if r.num_touches == n][-1]
+
+
 def assert_replay_matches_live(ros_graph: RosGraph, recons: MessageCollector, live: dict) -> None:
-    """Wait for the reconstruction from every replayed touch; its CD (2048 samples, live mesh)
-    must be within 10 % of what the recorded live run reconstructed (``live``: its metrics)."""
+    """Wait for the last reconstruction from every replayed touch; its CD (2048 samples, live
+    mesh) must be within 10 % of what the recorded live run reconstructed last (``live``: its
+    metrics)."""
     n = live["touches_used"]
-    ros_graph.wait_until(lambda: any(r.num_touches == n for r in recons.messages), 900,
-                         f"a reconstruction from all {n} replayed touches")
-    final = max(recons.messages, key=lambda r: r.num_touches)
+    final = final_reconstruction(ros_graph, recons, n)
     live_cd = live["curve"][-1]["chamfer_distance"]
     assert final.chamfer_distance <= 1.1 * live_cd, (
         f"replay CD {final.chamfer_distance:.5f} vs live {live_cd:.5f} (must be within 10 %)")

@@ -87,5 +87,7 @@ def test_the_graph_touches_where_recon_suggests(ros_graph):
                            SuggestTouch.Request(min_touches=TOUCHES + 1))
     assert not later.success and "ask again" in later.message, later.message
 
-    last = max(recons.messages, key=lambda r: r.num_touches)
+    from ros_harness import final_reconstruction
+
+    last = final_reconstruction(ros_graph, recons, TOUCHES)
     assert last.fscore_1pct > 0.8, f"F@1% {last.fscore_1pct:.3f} after {TOUCHES} active touches"

@@ -53,6 +53,40 @@ def test_a_doubled_touch_count_brings_a_cold_fit_and_the_lower_loss_wins() -> No
         f"with restarts {losses[4]:.5f}, stuck warm chain {plain.last_fit.result.loss:.5f}")
 
 
+def test_a_staged_fit_reaches_the_one_batch_fit() -> None:
+    """fit_first (published at once by a live graph) then fit_pending (the restarts that are
+    due) end where fit() does with all starts in one batch. Not bit for bit: the decoder runs in
+    bf16 and a batch of another size rounds otherwise, which 100+ iterations carry along
+    (measured: 0.35 % apart in loss at 4 touches), so: the same loss within 2 %, the same code
+    within 5 % of its norm."""
+    one, staged = Reconstructor(ReconConfig.from_yaml()), Reconstructor(ReconConfig.from_yaml())
+    for recon in (one, staged):
+        recon.set_object(np.eye(4), 1.0)
+    for i, (points, normals) in enumerate(_patches("mug:1003", 4)):
+        for recon in (one, staged):
+            recon.add_patch(i, points, normals)
+        if i not in (0, 1, 3):  # fits at 1, 2 and 4 touches: every one a cold start
+            continue
+        # each fit from the same state (a chain of fits would carry float differences along)
+        staged.latent = None if one.latent is None else one.latent.clone()
+        staged.cold_at = one.cold_at
+        batched = one.fit()
+        first = staged.fit_first()
+        assert staged.restarts_pending(), f"{i + 1} touches: the cold starts are left for later"
+        later = staged.fit_pending()
+        assert not staged.restarts_pending()
+        final = later or first
+        assert final.result.loss <= first.result.loss
+        assert np.isclose(final.result.loss, batched.result.loss, rtol=0.02), (
+            f"{i + 1} touches: staged loss {final.result.loss:.6g}, one batch "
+            f"{batched.result.loss:.6g}")
+        apart = float((staged.latent - one.latent).norm() / one.latent.norm())
+        assert apart < 0.05, f"{i + 1} touches: the codes are {apart:.1%} apart"
+    staged.add_patch(99, *next(_patches("mug:1003", 1, seed=5)))
+    staged.fit_first()  # 5 touches, last cold start at 4: no restart due
+    assert not staged.restarts_pending() and staged.fit_pending() is None
+
+
 def test_code_defaults_equal_the_shipped_recon_yaml() -> None:
     """A recon YAML that names only what it changes (config/ablations/) means the shipped
     settings plus that change only if the code's defaults are the shipped ones."""

@@ -43,10 +43,10 @@ def test_live_graph_reconstructs_an_unseen_object(ros_graph):
     ros_graph.start("touchsdf_sim", "sim_node", namespace="/touchsdf",
                     params={"object": "mug:1003", "num_touches": 10, "rate_hz": 2.0,
                             "wait_for_subscribers": 1})
-    ros_graph.wait_until(lambda: any(r.num_touches == 10 for r in recons.messages), 600,
-                         "a reconstruction from all 10 touches")
-    got = sorted(recons.messages, key=lambda r: r.num_touches)
-    first, last = got[0], got[-1]
+    from ros_harness import final_reconstruction
+
+    last = final_reconstruction(ros_graph, recons, 10, timeout_s=600)
+    first = recons.messages[0]
     assert list(last.touch_ids) == list(range(10)), f"every touch used once: {last.touch_ids}"
     assert math.isfinite(last.chamfer_distance) and len(last.mesh.triangles) > 100
     assert last.chamfer_distance < CD_LIMIT_10_TOUCHES, (

@@ -75,9 +75,9 @@ def test_patches_in_reconstruction_out_and_services(ros_graph, recon, tmp_path):
     obj_pub.publish(info)
     for msg in patches:
         patch_pub.publish(msg)
-    ros_graph.wait_until(lambda: any(r.num_touches == 12 for r in out.messages), 600,
-                         "the reconstruction of all 12 patches")
-    final = max(out.messages, key=lambda r: r.num_touches)
+    from ros_harness import final_reconstruction
+
+    final = final_reconstruction(ros_graph, out, 12, timeout_s=600)
     assert list(final.touch_ids) == [p.touch_id for p in patches]
     assert final.header.frame_id == "world" and len(final.latent) > 0
     assert final.chamfer_distance < CD_LIMIT_12_TOUCHES, f"CD {final.chamfer_distance:.5f}"

@@ -93,8 +93,12 @@ def test_patches_wait_for_the_object_then_a_burst_is_one_fit(config) -> None:
     assert (change.kind, change.recovered) == ("new", 0)
     update = session.update()
     assert update is not None and update.absorbed == 3 and update.fit.num_touches == 3
-    assert updates == [update], "on_update runs once per fit, with that fit"
+    won = events.counts.get("restarts_won", 0)
+    assert updates[-1] is update and len(updates) == 1 + won, \
+        "on_update runs once per fit, and once more when a restart of it wins, the last returned"
     assert events.counts["coalesced"] == 2 and events.counts["fits"] == 1
+    assert events.counts["restarts"] == 1, "the first fit's training-code starts run as a restart"
+    assert events.gauges["fitting"] == 0, "the worker says it is idle after the update"
     assert not update.mesh.empty and session.queued() == 0
     assert session.update() is None, "no new patch and no refit due: no fit"
 
@@ -198,4 +202,5 @@ def test_a_failing_update_is_counted_and_the_worker_keeps_serving(config) -> Non
         assert served.wait(60), "after a failed update the worker must still fit new touches"
     finally:
         assert session.worker.stop(30)
-    assert calls == [1, 2]
+    assert calls[:2] == [1, 2] and set(calls[2:]) <= {2}, \
+        f"one failed publication, then the fit of 2 touches (and its restart if it won): {calls}"

@@ -52,9 +52,9 @@ def test_driver_style_session_reconstructs_as_well_as_the_direct_path(ros_graph)
                     params_file=CONFIG / "sim.yaml",
                     params={"object": "mug:1003", "num_touches": 20, "rate_hz": 2.0, "seed": 0,
                             "output": "driver", "wait_for_subscribers": 1})
-    ros_graph.wait_until(lambda: any(r.num_touches == 20 for r in recons.messages), 900,
-                         "a reconstruction from 20 bridged touches")
-    final = max(recons.messages, key=lambda r: r.num_touches)
+    from ros_harness import final_reconstruction
+
+    final = final_reconstruction(ros_graph, recons, 20)
     assert list(final.touch_ids) == list(range(20)), f"one touch per press: {final.touch_ids}"
     direct_cd = direct["curve"][-1]["chamfer_distance"]
     assert final.chamfer_distance <= 1.1 * direct_cd, (

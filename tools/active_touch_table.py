@@ -4,12 +4,13 @@
     python tools/active_touch_table.py [--figure docs/figures/active_vs_random.png]
 
 Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
-at 1/5/10/20 touches, seed 0; variant "" the shipped fit, "_cold" with cold restarts; commands in
-tools/regenerate_results.sh, steps active_*) and prints, per variant and object set, the mean
-CD30k and F@1% of each strategy at each touch count over the objects both strategies finished,
-then the issue's two goals: active's touch count that reaches random's 20-touch mean F@1%, and
-active's CD30k at 10 touches against random's. The figure has one row per variant and one panel
-per object set and metric, both strategies' mean curves in each.
+at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_before" the configuration
+shipped before the real-object prior; commands in tools/regenerate_results.sh, steps active_*)
+and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
+count over the objects both strategies finished, then the issue's two goals: active's touch
+count that reaches random's 20-touch mean F@1%, and active's CD30k at 10 touches against
+random's. The figure has one row per variant and one panel per object set and metric, both
+strategies' mean curves in each.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
-VARIANTS = {"": "shipped fit", "_cold": "fit with cold restarts"}
+VARIANTS = {"": "shipped prior and fit",
+            "_before": "procedural prior, warm chain (shipped before; kept from its regeneration)"}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 

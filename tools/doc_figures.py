@@ -253,13 +253,15 @@ def _baseline(name: str) -> tuple[Source, Source, Source]:
     return cd, Csv(MAIN, f"{name}_fscore_1pct"), Ratio(cd, Csv(MAIN, "chamfer_distance"))
 
 
-NEXT_REAL = "real_test_realprior_cold_codes3"  # the validated next prior + fit, real test split
+NEXT_REAL = "real_test_realprior_cold_codes3"  # the shipped prior + fit's validation run, real test
 NEXT_UNSEEN = "unseen_realprior_cold_codes3"  # the same, unseen procedural objects
+BEFORE_REAL = "real_test_shipped_before"  # the procedural prior + warm chain, shipped until then
+BEFORE_MAIN = "unseen_shipped_before"  # the same, the main table's 30 unseen objects
 
 
 def _next_row(stem: str, label: str) -> Figure:
-    """A row of results.md's table of the validated next configuration: F@1% at 5/10/20/40
-    touches and CD30k at 20 touches."""
+    """A row of results.md's table of the shipped configuration against the one before: F@1% at
+    5/10/20/40 touches and CD30k at 20 touches."""
     return fig(RM, label + " | {} | {} | {} | {} | {} |",
                *(Csv(stem, "fscore_1pct", t) for t in (5, 10, 20, 40)),
                Csv(stem, "chamfer_distance_30k"))
@@ -275,15 +277,22 @@ FIGURES: tuple[Figure, ...] = (
         Bench(TACTILE, r"whole surface \(floating\)\s+:.*?([\d.]+) CPU")),
     fig(SIM, "| touches, accessible (xarm6, iterated IK) | {} touches/s |",
         Bench(TACTILE, r"accessible \(xarm6 IK\)\s+:.*?([\d.]+) CPU")),
-    # results.md: the validated next configuration against the shipped one
-    _next_row(REAL, "| real test (10) | shipped"),
-    _next_row(NEXT_REAL, "| real test (10) | procedural + real train, cold restarts + 3 codes"),
-    _next_row(MAIN, "| unseen procedural (30) | shipped"),
-    _next_row(NEXT_UNSEEN, "| unseen procedural (30) | procedural + real train, cold restarts + "
-              "3 codes"),
+    # results.md: the shipped configuration against the one shipped before and its validation run
+    _next_row(BEFORE_REAL, "| real test (10) | procedural prior, warm chain (shipped before)"),
+    _next_row(REAL, "| real test (10) | shipped: procedural + real train, cold restarts + 3 codes"),
+    _next_row(NEXT_REAL, "| real test (10) | the same, validation run"),
+    _next_row(BEFORE_MAIN, "| unseen procedural (30) | procedural prior, warm chain (shipped "
+              "before)"),
+    _next_row(MAIN, "| unseen procedural (30) | shipped: procedural + real train, cold restarts "
+              "+ 3 codes"),
+    _next_row(NEXT_UNSEEN, "| unseen procedural (30) | the same, validation run"),
     # README: the demo session and the headline
-    fig(R, "after 20 touches F@1% {} and CD {} with 2048 samples",
-        Json(DEMO, "fscore_1pct"), Json(DEMO, "chamfer_distance")),
+    fig(R, "after 20 touches F@1% {} and CD30k {}, CD {} with 2048 samples",
+        Json(DEMO, "fscore_1pct"), Json(DEMO, "chamfer_distance_30k"),
+        Json(DEMO, "chamfer_distance")),
+    fig(R, "against {} / {} with the procedural-only prior shipped before",
+        Csv("real_test_shipped_before", "fscore_1pct"),
+        Csv("real_test_shipped_before", "chamfer_distance_30k")),
     fig(R, "**F@1% {} and CD {} with 30000 samples** (floor {})",
         Csv(MAIN, "fscore_1pct"), Csv(MAIN, "chamfer_distance_30k"), Csv(MAIN, "chamfer_floor_30k")),
     fig(R, "the measure of TouchSDF's tables, CD {} (TouchSDF", Csv(MAIN, "chamfer_distance")),
@@ -305,8 +314,6 @@ FIGURES: tuple[Figure, ...] = (
     fig(R, "recon computes it after every fit ({} s on 2 cores",
         Bench(FIT, r"next touch \(active\), known:\s+([\d.]+) s")),
     # results.md: the main table's 2048-sample CD, floors, prose and baselines
-    fig(RM, "| **mean** | {} ± {} | {} ± {} | {} ± {} | **{} ± {}** |",
-        *(Csv(MAIN, "chamfer_distance", t, s) for t in (1, 5, 10, 20) for s in ("mean", "std"))),
     fig(RM, "mean over the objects: {} at 2048 samples, {} at 10000, {} at 30000. With 2048 samples "
         "the floor is {} % of the 20-touch mean ({})",
         Csv(MAIN, "chamfer_floor"), Csv(MAIN, "chamfer_floor_10k"), Csv(MAIN, "chamfer_floor_30k"),
@@ -316,22 +323,22 @@ FIGURES: tuple[Figure, ...] = (
         Ratio(Csv(MAIN, "chamfer_floor_30k"), Csv(MAIN, "chamfer_distance_30k"), 100)),
     fig(RM, "mean over all 30 objects: {} (1 touch), {} (5), {} (10), {} (20), {} (40)",
         *(Csv(MAIN, "fscore_1pct", t) for t in (1, 5, 10, 20, 40))),
-    fig(RM, "| **TouchSDF (DeepSDF prior, ours)** | **{}** | **{}** | 1.00 |",
-        Csv(MAIN, "chamfer_distance"), Csv(MAIN, "fscore_1pct")),
-    fig(RM, "| raw accumulated patch points | {} | {} | {} |", *_baseline("points")),
-    fig(RM, "| convex hull of the points (no learned prior) | {} | {} | {} |",
-        *_baseline("convex_hull")),
-    fig(RM, "| nearest training shape in latent space | {} | {} | {} |",
-        *_baseline("nearest_training_shape")),
+    fig(RM, "nearest training shape (CD {} against {} and F@1% {} against {})",
+        Csv(MAIN, "nearest_training_shape_chamfer_distance"), Csv(MAIN, "chamfer_distance"),
+        Csv(MAIN, "nearest_training_shape_fscore_1pct"), Csv(MAIN, "fscore_1pct")),
     # results.md: real objects (the tables themselves are in TABLES), placement, noise, driver
-    fig(RM, "the best, the shipped procedural prior, has {} and {}.", Csv(REAL, "fscore_1pct"),
-        Csv(REAL, "chamfer_distance_30k")),
-    fig(RM, "| shipped, warm chain (the tables above) | {} | {} / {} | {} / {} |",
-        Csv("real_train_shipped", "fscore_1pct"), Csv(REAL, "fscore_1pct"),
-        Csv(REAL, "chamfer_distance_30k"), Csv(MAIN, "fscore_1pct"), Csv(MAIN, "chamfer_distance_30k")),
-    fig(RM, "| shipped, one cold fit | - | {} | {} / {} |", Csv("real_test_cold_fit", "fscore_1pct"),
-        Csv("unseen_cold_fit", "fscore_1pct"), Csv("unseen_cold_fit", "chamfer_distance_30k")),
-    fig(RM, "| shipped, one cold fit + 3 training codes | - | {} / {} | **{}** / **{}** |",
+    fig(RM, "the shipped prior and fit reach {} and {}, against {} and {} before",
+        Csv(REAL, "fscore_1pct"), Csv(REAL, "chamfer_distance_30k"),
+        Csv(BEFORE_REAL, "fscore_1pct"), Csv(BEFORE_REAL, "chamfer_distance_30k")),
+    fig(RM, "| procedural prior, warm chain (shipped before) | {} | {} / {} | {} / {} |",
+        Csv("real_train_shipped", "fscore_1pct"), Csv(BEFORE_REAL, "fscore_1pct"),
+        Csv(BEFORE_REAL, "chamfer_distance_30k"), Csv(BEFORE_MAIN, "fscore_1pct"),
+        Csv(BEFORE_MAIN, "chamfer_distance_30k")),
+    fig(RM, "| procedural prior, one cold fit | - | {} | {} / {} |",
+        Csv("real_test_cold_fit", "fscore_1pct"),
+        Csv("unseen_cold_fit_shipped_before", "fscore_1pct"),
+        Csv("unseen_cold_fit_shipped_before", "chamfer_distance_30k")),
+    fig(RM, "| procedural prior, one cold fit + 3 training codes | - | {} / {} | **{}** / **{}** |",
         Csv("real_test_shipped_starts3", "fscore_1pct"),
         Csv("real_test_shipped_starts3", "chamfer_distance_30k"),
         Csv("unseen_shipped_starts3", "fscore_1pct"),
@@ -379,8 +386,8 @@ FIGURES: tuple[Figure, ...] = (
         Bench(FIT, r"cpu recipe vs paper recipe: ([\d.]+)x")),
     fig(RM, "recon_node and bag_record as processes over DDS): CD {} (2048 samples) after 20 "
         "touches, F@1% {}", Json(DEMO, "chamfer_distance"), Json(DEMO, "fscore_1pct")),
-    fig(RM, "live updates coalesce (here after touches {}, {}, {} and {})",
-        *(Json(DEMO, f"curve.{i}.touches") for i in range(4))),
+    fig(RM, "live updates coalesce (here after touches {} and {})",
+        *(Json(DEMO, f"curve.{i}.touches") for i in range(2))),
 )
 
 
@@ -398,6 +405,7 @@ TABLES: tuple[Table, ...] = (
     Table(RM, "touchsdf_bringup.evaluate.summarise(docs/results/unseen_cnn_accessible.csv, F@1%)",
           lambda: _summarise("fscore_1pct"), after="**F@1%** (30000 samples):"),
     Table(RM, "tools/real_object_tables.py", lambda: printed("real_object_tables")),
+    Table(RM, "tools/protocol_tables.py", lambda: printed("protocol_tables")),
     Table(RM, "tools/active_touch_table.py", lambda: printed("active_touch_table")),
     Table(RM, "tools/placement_table.py", lambda: printed("placement_table")),
     Table("docs/perception.md", "tools/noise_table.py", lambda: printed("noise_table")),

@@ -9,6 +9,11 @@ per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio 
 placement, and the placement error after the fit: centre offset (mm), |size error| (%), and the
 yaw error (deg) of the objects whose yaw is visible (mugs, cameras; a bowl looks the same
 turned). Objects a run failed on are counted in neither row of a pair.
+
+Then the pose-sensitivity table with the placement estimated (pose_sensitivity_estimate.csv,
+evaluate --placement estimate --estimate-tilt --rotations none x:10 y:10 z:10) beside the same
+objects' known-placement rows of pose_sensitivity_unseen.csv; "tilt fitted" is the mean
+placement_tilt_error_deg, the tilt the fit applied against the turned object's own frame.
 """
 
 from __future__ import annotations
@@ -30,6 +35,10 @@ CONDITIONS = {  # CSV stem -> label (the first is the reference of the ratio)
 }
 SPLITS = {"unseen": "unseen procedural", "real-test": "real test"}
 YAW_VISIBLE = ("mug", "camera")
+
+
+POSES = {("none", 0.0): "canonical", ("x", 10.0): "x 10 deg", ("y", 10.0): "y 10 deg (yaw)",
+         ("z", 10.0): "z 10 deg"}
 
 
 def _rows(stem: str) -> list[dict]:
@@ -70,6 +79,42 @@ def main() -> int:
                   f"{_mean(f('fscore_1pct')):.3f} | {cd / ref_cd:.1f}x | "
                   f"{_mean(f('placement_position_error_mm')):.1f} | "
                   f"{_mean(np.abs(f('placement_scale_error_pct'))):.1f} | {_mean(yaw):.0f} |")
+    print()
+    return pose_table()
+
+
+def pose_table() -> int:
+    """The pose-sensitivity rows, known placement vs estimate + tilt, the same objects."""
+    try:
+        estimate, known = _rows("pose_sensitivity_estimate"), _rows("pose_sensitivity_unseen")
+    except FileNotFoundError as err:
+        print(f"placement_table: error: {err}", file=sys.stderr)
+        return 1
+
+    def pick(rows: list[dict], pose: tuple[str, float]) -> dict[str, dict]:
+        return {r["object"]: r for r in rows
+                if (r["rotation_axis"], float(r["rotation_deg"])) == pose}
+
+    objects = set(pick(estimate, ("none", 0.0))) & set(pick(known, ("none", 0.0)))
+    base = _mean([float(pick(known, ("none", 0.0))[o]["chamfer_distance_30k"]) for o in objects])
+    print(f"Pose sensitivity, {len(objects)} unseen objects, 20 touches, known placement vs "
+          "estimate with a free tilt:")
+    print()
+    print("| pose | known: CD30k | F@1% | CD30k / canonical known | estimate + tilt: CD30k | "
+          "F@1% | CD30k / canonical known | tilt fitted (deg) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for pose, label in POSES.items():
+        k, e = pick(known, pose), pick(estimate, pose)
+        common = sorted(objects & set(k) & set(e))
+        if not common:
+            continue
+        cells = []
+        for rows in (k, e):
+            cd = _mean([float(rows[o]["chamfer_distance_30k"]) for o in common])
+            cells.append(f"{cd:.5f} | {_mean([float(rows[o]['fscore_1pct']) for o in common]):.3f}"
+                         f" | {cd / base:.2f}x")
+        tilt = _mean([float(e[o]["placement_tilt_error_deg"]) for o in common])
+        print(f"| {label} | {cells[0]} | {cells[1]} | {tilt:.1f} |")
     return 0
 
 

@@ -101,18 +101,6 @@ for strategy in random active; do
   keep "runs/active/${strategy}_real_test/results.csv" \
     "docs/results/active_${strategy}_real_test.csv"
 done
-# The same with cold restarts of the fit (recon.yaml cold_restarts, both strategies).
-COLD="--recon-config src/touchsdf_recon/config/ablations/recon_cold_restarts.yaml"
-for strategy in random active; do
-  timed "active_${strategy}_unseen_cold" evaluate --instances 1000-1001 --strategy $strategy \
-    $ACTIVE $COLD --output "runs/active/${strategy}_unseen_cold"
-  keep "runs/active/${strategy}_unseen_cold/results.csv" \
-    "docs/results/active_${strategy}_unseen_cold.csv"
-  timed "active_${strategy}_real_test_cold" evaluate --instances none --real test \
-    --strategy $strategy $ACTIVE $COLD --output "runs/active/${strategy}_real_test_cold"
-  keep "runs/active/${strategy}_real_test_cold/results.csv" \
-    "docs/results/active_${strategy}_real_test_cold.csv"
-done
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes

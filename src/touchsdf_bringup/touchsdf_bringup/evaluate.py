@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     table = baseline_table(canonical_rows, ref_touches)
     if table:
         summary += ["", "Baselines on the same touches:", "", table]
-    table = pose_table(rows, ref_touches)
+    table = pose_table(rows, ref_touches, "chamfer_distance_30k")
     if table:
         summary += ["", "Pose sensitivity (object turned, reconstruction assumes the canonical "
                     "pose):", "", table]

@@ -140,22 +140,26 @@ def rotation_label(axis: str, degrees: float) -> str:
     return "canonical" if axis == "none" else f"{axis} {degrees:g} deg"
 
 
-def pose_table(rows: list[dict], touches: int) -> str:
+def pose_table(rows: list[dict], touches: int, metric: str = "chamfer_distance") -> str:
     """Markdown: mean CD per rotation at one touch count and its ratio to the canonical pose.
 
     Over the objects and seeds that have both the rotated and the canonical run, so each ratio
     compares the same objects. The median of the per-object ratios is given too: one fit that
-    lands in a poor latent can dominate a mean over a few objects.
+    lands in a poor latent can dominate a mean over a few objects. ``metric``: which CD column
+    (2048 samples by default, as TouchSDF's Table 3; chamfer_distance_30k the headline).
     """
-    sel = [r for r in rows if r["touches"] == touches and r.get("chamfer_distance") is not None
-           and math.isfinite(r["chamfer_distance"])]
+    sel = [r for r in rows if r["touches"] == touches and r.get(metric) is not None
+           and math.isfinite(r[metric])]
     canonical = {(r["object"], r["seed"]): r for r in sel if r["rotation_axis"] == "none"}
     rotations = sorted({(r["rotation_axis"], r["rotation_deg"]) for r in sel} - {("none", 0.0)})
     if not canonical or not rotations:
         return ""
+    digits = 4 if metric == "chamfer_distance" else 5
+    name = {"chamfer_distance": "CD", "chamfer_distance_10k": "CD10k",
+            "chamfer_distance_30k": "CD30k"}.get(metric, metric)
     cats = sorted({r["category"] for r in sel})
-    lines = [f"| rotation ({touches} touches) | objects | mean CD | mean CD / canonical's | "
-             "median of CD / canonical CD | F@1% | " + " | ".join(cats) + " |",
+    lines = [f"| rotation ({touches} touches) | objects | mean {name} | mean {name} / canonical's | "
+             f"median of {name} / canonical {name} | F@1% | " + " | ".join(cats) + " |",
              "|" + "---|" * (6 + len(cats))]
     for rot in [("none", 0.0), *rotations]:
         pairs = [(r, canonical[(r["object"], r["seed"])]) for r in sel
@@ -163,14 +167,14 @@ def pose_table(rows: list[dict], touches: int) -> str:
                  and (r["object"], r["seed"]) in canonical]
         if not pairs:
             continue
-        cd = float(np.mean([a["chamfer_distance"] for a, _ in pairs]))
-        ref = float(np.mean([b["chamfer_distance"] for _, b in pairs]))
-        ratio = float(np.median([a["chamfer_distance"] / b["chamfer_distance"] for a, b in pairs]))
+        cd = float(np.mean([a[metric] for a, _ in pairs]))
+        ref = float(np.mean([b[metric] for _, b in pairs]))
+        ratio = float(np.median([a[metric] / b[metric] for a, b in pairs]))
         f1 = float(np.mean([a["fscore_1pct"] for a, _ in pairs]))
-        per_cat = [[a["chamfer_distance"] for a, _ in pairs if a["category"] == c] for c in cats]
-        cat_text = [f"{np.mean(v):.4f}" if v else "-" for v in per_cat]
-        lines.append(f"| {rotation_label(*rot)} | {len(pairs)} | {cd:.4f} | {cd / ref:.2f} | "
-                     f"{ratio:.2f} | {f1:.3f} | " + " | ".join(cat_text) + " |")
+        per_cat = [[a[metric] for a, _ in pairs if a["category"] == c] for c in cats]
+        cat_text = [f"{np.mean(v):.{digits}f}" if v else "-" for v in per_cat]
+        lines.append(f"| {rotation_label(*rot)} | {len(pairs)} | {cd:.{digits}f} | "
+                     f"{cd / ref:.2f} | {ratio:.2f} | {f1:.3f} | " + " | ".join(cat_text) + " |")
     return "\n".join(lines)
 
 

@@ -14,6 +14,7 @@ cause, problems), so the core is tested directly with a recording stand-in.
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -213,29 +214,56 @@ class ReconSession:
 
     def update(self, refit: bool = False) -> Update | None:
         """Absorb what is queued and, if anything came in (or ``refit``), fit, mesh and rank the
-        next touches; None when there was nothing to fit. Holds the lock."""
+        next touches; None when there was nothing to fit. Holds the lock.
+
+        The fit's first start (warm from the last fit) is published at once; the restarts that
+        are due (cold restarts, training codes: Reconstructor.fit_first / fit_pending) run next
+        and are published too when one of them wins, so a slow restart does not hold back the
+        live mesh. Returns the last update published. Events: ``fits`` once per update,
+        ``restarts_won`` per second publication (so fits + restarts_won meshes went out), the
+        gauge ``fitting`` 1 from the absorb to the last publication (0 = every absorbed touch
+        is in a published fit)."""
         with self.lock:
-            added = self._absorb()
-            if not added and not (refit and self.recon.patches):
-                return None
-            if added > 1:
-                self.events.count("coalesced", added - 1)
-            fit = self.recon.fit()
-            mesh = self.recon.mesh()
-            update = Update(fit, mesh, added)
-            self.events.count("fits")
-            self.events.gauge("fit_time_s", fit.result.time_s)
-            self.events.gauge("meshing_time_s", mesh.time_s)
-            self.on_update(update)
-            count = self.suggestions()
-            if count:  # the last suggestion serves until this one is ready
-                try:
-                    self.suggestion = self.recon.suggest_touches(count)
-                    self.events.gauge("decision_time_s", self.suggestion.time_s)
-                except Exception as err:  # noqa: BLE001 - the mesh is out; say why no suggestion
-                    self.suggestion = None
-                    self.events.reject("suggest_error", repr(err))
-            return update
+            self.events.gauge("fitting", 1)
+            try:
+                return self._update(refit)
+            finally:
+                self.events.gauge("fitting", 0)
+
+    def _update(self, refit: bool) -> Update | None:  # holds the lock
+        added = self._absorb()
+        if not added and not (refit and self.recon.patches):
+            return None
+        if added > 1:
+            self.events.count("coalesced", added - 1)
+        self.events.count("fits")
+        update = self._publish(self.recon.fit_first(), added)
+        if self.recon.restarts_pending():
+            started = time.perf_counter()
+            restart = self.recon.fit_pending()
+            self.events.count("restarts")
+            self.events.gauge("restart_time_s", time.perf_counter() - started)
+            if restart is not None:
+                self.events.count("restarts_won")
+                update = self._publish(restart, 0)
+        return update
+
+    def _publish(self, fit, added: int) -> Update:  # holds the lock
+        """Mesh a fit, hand it to on_update and rank the next touches from it."""
+        mesh = self.recon.mesh()
+        update = Update(fit, mesh, added)
+        self.events.gauge("fit_time_s", fit.result.time_s)
+        self.events.gauge("meshing_time_s", mesh.time_s)
+        self.on_update(update)
+        count = self.suggestions()
+        if count:  # the last suggestion serves until this one is ready
+            try:
+                self.suggestion = self.recon.suggest_touches(count)
+                self.events.gauge("decision_time_s", self.suggestion.time_s)
+            except Exception as err:  # noqa: BLE001 - the mesh is out; say why no suggestion
+                self.suggestion = None
+                self.events.reject("suggest_error", repr(err))
+        return update
 
     def _ready(self) -> bool:  # holds the worker's condition
         return self.object is not None and (bool(self._incoming) or self._refit)

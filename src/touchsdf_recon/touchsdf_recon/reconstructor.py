@@ -9,18 +9,15 @@ arrives) and meshes the result with coarse-to-fine marching cubes.
 from __future__ import annotations
 
 import dataclasses
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from touchsdf_common.tactip import TacTipGeometry
 
-from touchsdf_common.config import package_file
-from touchsdf_recon.active_touch import ActiveTouchConfig, prior_precision
-from touchsdf_recon.config_io import dataclass_from_dict, dataclass_to_dict, load_yaml
+from touchsdf_recon.active_touch import prior_precision
+from touchsdf_recon.config_io import dataclass_from_dict
 from touchsdf_recon.latent_fit import (
     FitConfig,
     FitResult,
@@ -31,7 +28,6 @@ from touchsdf_recon.latent_fit import (
     initial_latent,
 )
 from touchsdf_recon.meshing import (
-    MeshingConfig,
     MeshResult,
     mesh_decoder,
     normalised_vertices,
@@ -39,115 +35,21 @@ from touchsdf_recon.meshing import (
 )
 from touchsdf_recon.placement import (
     Hypothesis,
-    PlacementConfig,
     PlacementFit,
     fit_placement,
     fresh_hypotheses,
     horizontal_axes,
 )
+from touchsdf_recon.recon_config import (  # noqa: F401 - re-exported: the core's config
+    MODEL_NAME,
+    PatchSampling,
+    ReconConfig,
+    SupportPrior,
+    package_path,
+)
 
 if TYPE_CHECKING:
     from touchsdf_recon.touch_suggestions import TouchSuggestion
-
-MODEL_NAME = "deepsdf_cpu"
-
-
-def package_path(*parts: str) -> Path:
-    """A file shipped with touchsdf_recon (touchsdf_common.config.package_file)."""
-    return package_file("touchsdf_recon", *parts)
-
-
-@dataclass(frozen=True)
-class PatchSampling:
-    """How patch points become SDF fit samples (normalised frame units)."""
-
-    offsets: tuple[float, ...] = (0.01, -0.01)  # extra samples at p + eps*n with target SDF eps
-    max_points_per_patch: int = 500  # surface points kept per touch (random subset beyond)
-    max_outside_fraction: float = 0.05  # reject a patch with more points outside the box
-    box_half_extent: float = 1.0  # the normalised SDF domain is [-1, 1]^3
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class SupportPrior:
-    """Free space that the placement implies, as lower-bound samples of the fit (world metres
-    for the table, normalised units for the rest).
-
-    An object stands on the table, so nothing of it lies below the table plane; and with a known
-    placement the normalised frame is its bounding box centred, so nothing lies above the mirror
-    of the table plane through the box centre either. Touches from above never reach an object's
-    bottom, and without these samples a fit is free to extend a squat scan below the table.
-    Off by default: measured on the real test split with the shipped prior it does not help
-    (mean F@1% at 20 touches 0.58 without, 0.55 with; bowls gain, mugs lose: docs/results.md).
-    """
-
-    table: bool = False  # free space below the table plane world z = table_z_m
-    table_z_m: float = 0.0
-    mirrored_top: bool = False  # free space above the table plane mirrored through the box centre
-    samples: int = 2000  # lower-bound samples in all (split over the slabs used)
-    band: float = 0.2  # slab thickness beyond each plane (normalised units; the clamp is 0.1)
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.samples < 0 or not self.band > 0:
-            raise ValueError("support samples must be >= 0 and band > 0")
-
-
-@dataclass(frozen=True)
-class ReconConfig:
-    """Everything the reconstruction core needs besides the model (config/recon.yaml)."""
-
-    model_dir: str = ""  # empty: the shipped models/deepsdf_cpu
-    # Test-time fit recipe: the model's own (card.json "latent_fit", from its experiment spec),
-    # with these keys overriding it (config/recon.yaml `latent_fit:`; usually empty).
-    fit_overrides: dict = field(default_factory=dict)
-    patches: PatchSampling = field(default_factory=PatchSampling)
-    support: SupportPrior = field(default_factory=SupportPrior)
-    # At every cold start, starts beyond the mean code: the training codes that best explain the
-    # samples, each fitted with the warm recipe in the same batch; the lowest final loss wins
-    # (0 = off). Shipped 3: docs/results.md, "Real objects".
-    training_code_starts: int = 3
-    # A warm-started chain can stay in a shape mode the touches have left behind (a bottle
-    # without its neck after the neck was touched). With cold_restarts, whenever the touch count
-    # has doubled since the last cold start (1, 2, 4, 8, ...), a fit from the mean code runs
-    # beside the warm one and the lower loss wins. Known placement only; shipped on.
-    cold_restarts: bool = True
-    # known: the told placement (ObjectInfo) is the truth; estimate: fitted with the shape
-    placement: PlacementConfig = field(default_factory=PlacementConfig)
-    # where to touch next (issue #14): candidate touches scored by the shape's uncertainty
-    active_touch: ActiveTouchConfig = field(default_factory=ActiveTouchConfig)
-    live_meshing: MeshingConfig = field(
-        default_factory=lambda: MeshingConfig(resolution=128, coarse_resolution=16))
-    final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
-    num_threads: int = 2
-    sensor_config: str = ""  # sensor geometry YAML for active touch; empty: the shared tactip.yaml
-
-    @staticmethod
-    def from_yaml(path: str | os.PathLike | None = None) -> ReconConfig:
-        path = package_path("config", "recon.yaml") if path is None else Path(path)
-        data = dict(load_yaml(path))
-        where = str(path)
-        overrides = data.pop("latent_fit", {}) or {}
-        dataclass_from_dict(FitConfig, overrides, f"{where}:latent_fit")  # unknown keys -> error
-        sections = {
-            "patches": (PatchSampling, data.pop("patches", {})),
-            "support": (SupportPrior, data.pop("support", {})),
-            "placement": (PlacementConfig, data.pop("placement", {})),
-            "active_touch": (ActiveTouchConfig, data.pop("active_touch", {})),
-            "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
-            "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),
-        }
-        base = dataclass_from_dict(ReconConfig, data, where)
-        # a section's missing keys keep ReconConfig's values (= the shipped recon.yaml), so a
-        # partial file (config/ablations/) is the shipped settings plus what it names
-        return dataclasses.replace(base, fit_overrides=dict(overrides), **{
-            name: dataclass_from_dict(cls, {**dataclass_to_dict(getattr(base, name)),
-                                            **(values or {})}, f"{where}:{name}")
-            for name, (cls, values) in sections.items()})
-
-    def resolved_model_dir(self) -> Path:
-        return Path(self.model_dir) if self.model_dir else package_path("models", MODEL_NAME)
-
 
 @dataclass
 class Patch:
@@ -199,6 +101,7 @@ class Reconstructor:
         self._prior_precision: torch.Tensor | None = None
         self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
+        self._pending: list[Start] = []  # starts fit_first left for fit_pending
 
     @property
     def estimating(self) -> bool:
@@ -214,7 +117,7 @@ class Reconstructor:
 
     def reset(self) -> None:
         self.patches.clear()
-        self.latent, self.last_fit, self.cold_at = None, None, 0
+        self.latent, self.last_fit, self.cold_at, self._pending = None, None, 0, []
         self.hypotheses, self.searched_at, self.last_placement_fit = [], 0, None
 
     def up_normalised(self) -> np.ndarray:
@@ -347,33 +250,76 @@ class Reconstructor:
 
     # ------------------------------------------------------------------------------ fitting
     def fit(self, warm_start: bool = True) -> Fit:
-        """Fit the latent to every stored patch (warm from the last fit unless told otherwise)."""
-        if not self.patches:
-            raise ValueError("no touches to fit")
-        points, sdf, bound = self.all_samples()
+        """Fit the latent to every stored patch: warm from the last fit unless told otherwise,
+        plus the cold starts that are due, all in one batch; the lowest loss wins."""
+        points, sdf, bound = self._fit_inputs()
         if self.estimating:
             return self._fit_placement(points, sdf, bound, warm_start)
+        starts = self._starts(points, sdf, warm_start)
+        if len(starts) == 1:  # one start: exactly the single fit
+            return self._keep(self._fit_one(starts[0], points, sdf, bound), len(points))
+        # several: one batched fit, each start with its own recipe and schedule
+        fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config, lower_bound=bound)
+        return self._keep(min(fits, key=lambda f: f.loss), len(points))  # ties: warm first
+
+    def fit_first(self, warm_start: bool = True) -> Fit:
+        """The first start of fit() alone (the warm one, else the mean code), leaving the others
+        to fit_pending(): a live graph publishes this one before the restarts that are due. The
+        two together give fit()'s result (to float rounding: tests/test_cold_restarts.py)."""
+        points, sdf, bound = self._fit_inputs()
+        if self.estimating:
+            return self._fit_placement(points, sdf, bound, warm_start)
+        first, *self._pending = self._starts(points, sdf, warm_start)
+        return self._keep(self._fit_one(first, points, sdf, bound), len(points))
+
+    def _fit_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        if not self.patches:
+            raise ValueError("no touches to fit")
+        self._pending = []
+        return self.all_samples()
+
+    def _starts(self, points: np.ndarray, sdf: np.ndarray, warm_start: bool) -> list[Start]:
+        """This fit's starts: warm from the last latent, and at a cold start (the first fit, or
+        the touch count doubled since the last: cold_restarts) the mean code and the training
+        codes that best explain the samples."""
         init = self.latent if (warm_start and self.latent is not None) else None
         n = len(self.patches)
         starts = [] if init is None else [Start(init, warm=True)]
         if init is None or (self.config.cold_restarts and n >= 2 * self.cold_at):
-            self.cold_at = n  # a cold start: the mean code and the best training codes
+            self.cold_at = n
             cold = initial_latent(self.fit_config, self.mean_latent.numel(), self.mean_latent)
             starts.append(Start(cold, warm=False))
             starts += [Start(code, warm=True) for code in
                        self.best_training_codes(points, sdf, self.config.training_code_starts)]
-        if len(starts) == 1:  # one start: exactly the single fit
-            start = starts[0]
-            fits = [fit_latent(self.decoder, points, sdf, self.fit_config,
-                               mean_latent=self.mean_latent,
-                               init_latent=start.latent if start.warm else None,
-                               lower_bound=bound)]
-        else:  # several: one batched fit, each start with its own recipe and schedule
-            fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
-                               lower_bound=bound)
-        result = min(fits, key=lambda f: f.loss)  # ties: the earlier start (warm first)
+        return starts
+
+    def _fit_one(self, start: Start, points: np.ndarray, sdf: np.ndarray,
+                 bound: np.ndarray | None) -> FitResult:
+        return fit_latent(self.decoder, points, sdf, self.fit_config,
+                          mean_latent=self.mean_latent,
+                          init_latent=start.latent if start.warm else None, lower_bound=bound)
+
+    def restarts_pending(self) -> bool:
+        """Whether fit_first left starts (cold restarts, training codes) for fit_pending."""
+        return bool(self._pending)
+
+    def fit_pending(self) -> Fit | None:
+        """The starts fit_first left, in one batch, against its result: the new Fit if one of
+        them reached a lower loss, else None (the first start's fit stands). Dropped when patches
+        came in since fit_first (the losses would not compare; the next fit decides again)."""
+        starts, self._pending = self._pending, []
+        if not starts or self.last_fit is None or self.last_fit.num_touches != len(self.patches):
+            return None
+        points, sdf, bound = self.all_samples()
+        fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config, lower_bound=bound)
+        best = min(fits, key=lambda f: f.loss)  # ties: the earlier start
+        if not best.loss < self.last_fit.result.loss:
+            return None
+        return self._keep(best, len(points))
+
+    def _keep(self, result: FitResult, num_samples: int) -> Fit:
         self.latent = result.latent
-        self.last_fit = Fit(result, len(self.patches), self.touch_ids, len(points))
+        self.last_fit = Fit(result, len(self.patches), self.touch_ids, num_samples)
         return self.last_fit
 
     def _fit_placement(self, points: np.ndarray, sdf: np.ndarray, bound: np.ndarray | None,
