@@ -98,7 +98,12 @@ def test_latent_projection_separates_clusters_and_writes_the_figure(tmp_path):
     done = subprocess.run([tool("latent_projection"), "--output", str(out)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert out.stat().st_size > 10000 and "150 codes" in done.stdout
+    from touchsdf_recon.model_io import load_latents
+    from touchsdf_recon.reconstructor import package_path
+
+    codes = len(load_latents(package_path("models", "deepsdf_cpu"))[1])
+    assert out.stat().st_size > 10000 and f"{codes} codes" in done.stdout, (
+        f"the shipped model has {codes} training codes: {done.stdout}")
 
 
 def test_evaluate_rotations_category_models_and_gallery(tmp_path, fast_recon_config):
