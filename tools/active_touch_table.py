@@ -27,8 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
-VARIANTS = {"": "shipped prior and fit",
-            "_before": "procedural prior, warm chain (shipped before; kept from its regeneration)"}
+VARIANTS = {"": "shipped prior and fit", "_before": "procedural prior, warm chain (shipped before)"}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 

@@ -311,6 +311,11 @@ FIGURES: tuple[Figure, ...] = (
                 r"test \|(?: [^|]+ \|){3} ([\d.]+)x"),
         Printed("placement_table", pattern=r"^\| estimate, told 2 cm / 20 % / any yaw off \| "
                 r"unseen procedural \|(?: [^|]+ \|){3} ([\d.]+)x")),
+    fig(R, "meshes, F@1% {} against {} at 20 touches",
+        Printed("active_touch_table", pattern=r"(?s)^real test, shipped prior and fit.*?\| active \| "
+                r"F@1% \|(?: [^|]+ \|){3} ([\d.]+) \|"),
+        Printed("active_touch_table", pattern=r"(?s)^real test, shipped prior and fit.*?\| random \| "
+                r"F@1% \|(?: [^|]+ \|){3} ([\d.]+) \|")),
     fig(R, "recon computes it after every fit ({} s on 2 cores",
         Bench(FIT, r"next touch \(active\), known:\s+([\d.]+) s")),
     # results.md: the main table's 2048-sample CD, floors, prose and baselines
@@ -376,7 +381,8 @@ FIGURES: tuple[Figure, ...] = (
     fig(RM, "a 20-touch fit | {} s ({}x the +1 touch fit beside it) |",
         Bench(FIT, r"next touch \(active\), known:\s+([\d.]+) s"),
         Bench(FIT, r"goal: decision .*? = ([\d.]+)x")),
-    fig(RM, "| warm-started fit at 20 touches in the evaluation | {} s mean, {} s max over 30 objects |",
+    fig(RM, "| fit at 20 touches in the evaluation (warm + cold restart with 3 training codes) | {} s "
+        "mean, {} s max over 30 objects |",
         Csv(MAIN, "fit_time_s"), Csv(MAIN, "fit_time_s", stat="max")),
     fig(RM, "| {}-{} s vs {}-{} s, {}-{}x in docs/benchmarks.md, identical meshes |",
         Bench(MESH, C2F, "min"), Bench(MESH, C2F, "max"), Bench(MESH, DENSE, "min"),
@@ -384,10 +390,11 @@ FIGURES: tuple[Figure, ...] = (
     fig(RM, "the paper's fixed recipe takes {} s for the same CD as our {} s recipe ({}x)",
         Bench(FIT, r"full fit, paper recipe:\s+([\d.]+) s"), Bench(FIT, FULL_FIT),
         Bench(FIT, r"cpu recipe vs paper recipe: ([\d.]+)x")),
-    fig(RM, "recon_node and bag_record as processes over DDS): CD {} (2048 samples) after 20 "
-        "touches, F@1% {}", Json(DEMO, "chamfer_distance"), Json(DEMO, "fscore_1pct")),
-    fig(RM, "live updates coalesce (here after touches {} and {})",
-        *(Json(DEMO, f"curve.{i}.touches") for i in range(2))),
+    fig(RM, "bag_record as processes over DDS): CD30k {} and F@1% {} after 20 touches, CD {}",
+        Json(DEMO, "chamfer_distance_30k"), Json(DEMO, "fscore_1pct"),
+        Json(DEMO, "chamfer_distance")),
+    fig(RM, "(live updates after touches {}, {}, {} and {})",
+        *(Json(DEMO, f"curve.{i}.touches") for i in range(4))),
 )
 
 
