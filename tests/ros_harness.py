@@ -346,7 +346,7 @@ def final_reconstruction(ros_graph: RosGraph, recons: MessageCollector, n: int,
         return float(status.get("fitting", 1)) == 0 and len(recons.messages) >= published
 
     ros_graph.wait_until(done, timeout_s, f"recon_node idle after fitting all {n} touches "
-                         f"(diagnostics: {recon_status(diagnostics)})")
+                         "(diagnostics touches, fitting, fits + restarts_won messages)")
     return [r for r in recons.messages if r.num_touches == n][-1]
 
 

@@ -14,7 +14,7 @@ patches:
   seed: 0
 
 support:                   # free space the placement implies (lower-bound samples of the fit);
-                           # off: it did not help the shipped prior on real meshes (results.md)
+                           # off: it did not help the procedural prior on real meshes (results.md)
   table: false             # nothing of the object lies below the table plane world z = table_z_m
   table_z_m: 0.0           # the table top in the world frame (m); the simulator's is 0
   mirrored_top: false      # nor above that plane mirrored through the known bbox centre
@@ -28,7 +28,8 @@ training_code_starts: 3    # at every cold start (the first fit, and each cold r
                            # batched fit with the mean code; the lowest loss wins (0: off)
 cold_restarts: true        # when the touch count has doubled since the last cold start, also fit
                            # from the mean code and keep the lower loss (a warm chain can stay in
-                           # a shape mode the touches have left behind); known placement only
+                           # a shape mode the touches have left behind); known placement only.
+                           # recon_node publishes the warm fit first, the restart after it if it wins
 
 placement:                 # where the object is (docs/architecture.md, "Placement from touch")
   mode: known              # known: ObjectInfo's pose and scale are the truth (simulation);

@@ -44,7 +44,7 @@ class SupportPrior:
     placement the normalised frame is its bounding box centred, so nothing lies above the mirror
     of the table plane through the box centre either. Touches from above never reach an object's
     bottom, and without these samples a fit is free to extend a squat scan below the table.
-    Off by default: measured on the real test split with the shipped prior it does not help
+    Off by default: measured on the real test split with the procedural prior it did not help
     (mean F@1% at 20 touches 0.58 without, 0.55 with; bowls gain, mugs lose: docs/results.md).
     """
 
