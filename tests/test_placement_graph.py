@@ -17,7 +17,7 @@ import pytest
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
-TOUCHES = 10
+TOUCHES = 20  # the placement table's protocol; with 10 the centre error was 0.4-0.61x the told one
 
 
 def test_the_graph_estimates_the_placement_it_was_not_told(ros_graph, tmp_path):
@@ -65,7 +65,8 @@ def test_the_graph_estimates_the_placement_it_was_not_told(ros_graph, tmp_path):
     assert list(estimate.hypothesis_loss) == sorted(estimate.hypothesis_loss)
     after = placement_error_of(pose_to_matrix(estimate.pose), estimate.scale, true_pose,
                                true_scale)
-    assert after["placement_position_error_mm"] < 0.6 * told_error["placement_position_error_mm"]
+    assert after["placement_position_error_mm"] < 0.6 * told_error["placement_position_error_mm"], \
+        f"the estimate must move the centre towards the truth: told {told_error}, after {after}"
     assert abs(after["placement_scale_error_pct"]) < 10.0, after
 
     # the published world-frame mesh, seen from the true frame, is the mug
