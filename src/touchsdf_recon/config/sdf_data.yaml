@@ -1,4 +1,5 @@
-# SDF training data spec for the `cpu` DeepSDF model (make_sdf_dataset --objects <this file>).
+# SDF training data of the procedural-only `cpu` prior shipped before (models/deepsdf_cpu_procedural;
+# the shipped prior uses sdf_data_real.yaml): make_sdf_dataset --objects <this file>
 # Object split (project-wide): procedural instances 0..499 train, 500..999 validation,
 # 1000 and above are UNSEEN test objects, never used in any training. This file lists
 # training objects only: 6 categories x instances 0..24 (stop is exclusive).

@@ -1,5 +1,6 @@
-# SDF training data of the real-object experiments (ablations/deepsdf_cpu_real*.yaml; not the
-# shipped model's, which is sdf_data.yaml): make_sdf_dataset --objects <this file> --output data/sdf_real
+# SDF training data of the shipped prior (config/deepsdf_cpu.yaml) and the augmentation experiment
+# (ablations/deepsdf_cpu_real_aug.yaml); the procedural-only prior shipped before used sdf_data.yaml:
+#   make_sdf_dataset --objects <this file> --output data/sdf_real
 # Object split (project-wide): procedural instances 0..499 train, 500..999 validation,
 # 1000 and above are UNSEEN test objects, never used in any training; real meshes are split by
 # object in src/touchsdf_objects/config/real_objects.yaml. This file lists training objects only:
