@@ -315,11 +315,12 @@ def ensure_bag_ground_truth(bag: Path) -> Path:
     return path.parent
 
 
-def recon_status(diagnostics: MessageCollector) -> dict[str, str]:
-    """recon_node's latest diagnostics values (empty before the first)."""
+def node_status(diagnostics: MessageCollector, node: str) -> dict[str, str]:
+    """The latest diagnostics values of the node whose name ends with ``node`` (empty before
+    its first)."""
     for msg in reversed(diagnostics.messages):
         for status in msg.status:
-            if status.name.endswith("recon_node"):
+            if status.name.endswith(node):
                 return {kv.key: kv.value for kv in status.values}
     return {}
 
@@ -339,7 +340,7 @@ def final_reconstruction(ros_graph: RosGraph, recons: MessageCollector, n: int,
     diagnostics = ros_graph.collector("/diagnostics", DiagnosticArray, t.DIAGNOSTICS_QOS)
 
     def done() -> bool:
-        status = recon_status(diagnostics)
+        status = node_status(diagnostics, "recon_node")
         if not status or int(float(status.get("touches", -1))) != n:
             return False
         published = int(status.get("fits", 0)) + int(status.get("restarts_won", 0))

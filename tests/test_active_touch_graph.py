@@ -20,16 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 TOUCHES = 10
 
 
-def _sim_counts(collector) -> dict[str, str]:
-    for diagnostics in reversed(collector.messages):
-        for status in diagnostics.status:
-            if status.name.endswith("sim_node"):
-                return {kv.key: kv.value for kv in status.values}
-    return {}
-
-
 def test_the_graph_touches_where_recon_suggests(ros_graph):
     from diagnostic_msgs.msg import DiagnosticArray
+    from ros_harness import final_reconstruction, node_status
     from touchsdf_msgs_py import topics as t
 
     from touchsdf_msgs.msg import Reconstruction
@@ -49,9 +42,10 @@ def test_the_graph_touches_where_recon_suggests(ros_graph):
     ros_graph.wait_until(lambda: any(r.num_touches == TOUCHES for r in recons.messages), 900,
                          f"a reconstruction from all {TOUCHES} touches")
 
-    ros_graph.wait_until(lambda: int(_sim_counts(diagnostics).get("published", 0)) >= TOUCHES,
+    ros_graph.wait_until(lambda: int(node_status(diagnostics, "sim_node").get("published", 0))
+                         >= TOUCHES,
                          30, "sim_node's diagnostics after the last touch")
-    counts = _sim_counts(diagnostics)
+    counts = node_status(diagnostics, "sim_node")
     active = int(counts.get("active_touches", 0))
     fallback = int(counts.get("active_fallback_random", 0))
     planned = int(counts.get("active_planned_random", 0))
@@ -86,8 +80,6 @@ def test_the_graph_touches_where_recon_suggests(ros_graph):
     later = ros_graph.call(SuggestTouch, "/touchsdf/suggest_touch",
                            SuggestTouch.Request(min_touches=TOUCHES + 1))
     assert not later.success and "ask again" in later.message, later.message
-
-    from ros_harness import final_reconstruction
 
     last = final_reconstruction(ros_graph, recons, TOUCHES)
     assert last.fscore_1pct > 0.8, f"F@1% {last.fscore_1pct:.3f} after {TOUCHES} active touches"

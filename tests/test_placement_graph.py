@@ -17,7 +17,7 @@ import pytest
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
-TOUCHES = 20  # the placement table's protocol; with 10 the centre error was 0.4-0.61x the told one
+TOUCHES = 20  # the placement table's protocol; with 10 one clean-clone run ended at 0.61x the told
 
 
 def test_the_graph_estimates_the_placement_it_was_not_told(ros_graph, tmp_path):

@@ -22,16 +22,9 @@ CONFIG = ROOT / "src" / "touchsdf_bringup" / "config"
 DIRECT = ROOT / "bags" / "mug_1003_20touches.metrics.json"  # the direct path, same touches
 
 
-def _node_counts(collector, suffix: str) -> dict[str, str]:
-    for diagnostics in reversed(collector.messages):
-        for status in diagnostics.status:
-            if status.name.endswith(suffix):
-                return {kv.key: kv.value for kv in status.values}
-    return {}
-
-
 def test_driver_style_session_reconstructs_as_well_as_the_direct_path(ros_graph):
     from diagnostic_msgs.msg import DiagnosticArray
+    from ros_harness import final_reconstruction, node_status
     from touchsdf_msgs_py import topics as t
 
     from touchsdf_msgs.msg import Reconstruction
@@ -52,16 +45,14 @@ def test_driver_style_session_reconstructs_as_well_as_the_direct_path(ros_graph)
                     params_file=CONFIG / "sim.yaml",
                     params={"object": "mug:1003", "num_touches": 20, "rate_hz": 2.0, "seed": 0,
                             "output": "driver", "wait_for_subscribers": 1})
-    from ros_harness import final_reconstruction
-
     final = final_reconstruction(ros_graph, recons, 20)
     assert list(final.touch_ids) == list(range(20)), f"one touch per press: {final.touch_ids}"
     direct_cd = direct["curve"][-1]["chamfer_distance"]
     assert final.chamfer_distance <= 1.1 * direct_cd, (
         f"bridged CD {final.chamfer_distance:.5f} vs direct {direct_cd:.5f} (within 10 %)")
-    ros_graph.wait_until(lambda: int(_node_counts(diagnostics, "tactile_bridge").get(
+    ros_graph.wait_until(lambda: int(node_status(diagnostics, "tactile_bridge").get(
         "published", 0)) >= 20, 30, "the bridge's diagnostics after the last touch")
-    counts = _node_counts(diagnostics, "tactile_bridge")
+    counts = node_status(diagnostics, "tactile_bridge")
     assert counts["published"] == "20" and counts["rejected.total"] == "0", counts
     assert int(counts["frames_without_contact"]) >= 20, f"one release frame per touch: {counts}"
 

@@ -80,10 +80,10 @@ def main() -> int:
                   f"{_mean(f('placement_position_error_mm')):.1f} | "
                   f"{_mean(np.abs(f('placement_scale_error_pct'))):.1f} | {_mean(yaw):.0f} |")
     print()
-    return pose_table()
+    return pose_estimate_table()
 
 
-def pose_table() -> int:
+def pose_estimate_table() -> int:
     """The pose-sensitivity rows, known placement vs estimate + tilt, the same objects."""
     try:
         estimate, known = _rows("pose_sensitivity_estimate"), _rows("pose_sensitivity_unseen")

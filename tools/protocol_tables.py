@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 from real_object_tables import mean, rows
-from touchsdf_bringup.evaluate_report import baseline_table, pose_table
+from touchsdf_bringup.evaluate_report import baseline_table, pose_table, summarise
 
 # TouchSDF's Table 1 (RA-L 2024), mean CD at 20 touches on its ShapeNet test objects
 PAPER_CD_20 = {"bottle": 0.004, "bowl": 0.002, "camera": 0.011, "guitar": 0.002, "jar": 0.005,
@@ -44,20 +43,13 @@ def _means_by_touches(label_stems: list[tuple[str, str]]) -> list[str]:
 
 
 def cd2048_beside_paper(data: list[dict]) -> list[str]:
-    """Mean ± std CD at 2048 samples per category and touch count, beside the paper's values."""
-    touches = sorted({r["touches"] for r in data})
-    cats = sorted({r["category"] for r in data})
-    lines = ["| category | " + " | ".join(f"{t} touches" for t in touches)
-             + " | paper, 20 touches |", "|---|" + "---|" * (len(touches) + 1)]
-    for cat in [*cats, "mean"]:
-        cells = []
-        for t in touches:
-            v = np.array([r["chamfer_distance"] for r in data if r["touches"] == t
-                          and (cat == "mean" or r["category"] == cat)])
-            cells.append(f"{v.mean():.4f} ± {v.std():.4f}")
-        name = "**mean**" if cat == "mean" else cat
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {PAPER_CD_20.get(cat, '-')} |")
-    return lines
+    """evaluate's mean ± std table of CD at 2048 samples (4 digits), the paper's values beside."""
+    lines = summarise(data, "chamfer_distance", digits=4).splitlines()
+    out = [lines[0] + " paper, 20 touches |", lines[1] + "---|"]
+    for line in lines[2:]:
+        cat = line.split("|")[1].strip().strip("*")
+        out.append(line + f" {PAPER_CD_20.get(cat, '-')} |")
+    return out
 
 
 def main() -> int:

@@ -79,11 +79,15 @@ def rows_of(run: dict) -> list[dict]:
     return rows
 
 
-def summarise(rows: list[dict], metric: str = "chamfer_distance_30k") -> str:
+def summarise(rows: list[dict], metric: str = "chamfer_distance_30k",
+              digits: int | None = None) -> str:
     """Markdown table: mean +- std of metric per category (rows) and touch count (columns).
 
-    The std is the population std (numpy's default, ddof 0) over the runs of a cell.
+    The std is the population std (numpy's default, ddof 0) over the runs of a cell; ``digits``
+    after the point (default: 3 for F-scores, 1 for placement errors, 5 for CDs).
     """
+    if digits is None:
+        digits = 3 if metric.startswith("fscore") else 1 if metric.startswith("placement") else 5
     touches = sorted({r["touches"] for r in rows})
     cats = sorted({r["category"] for r in rows})
     cell: dict = defaultdict(list)
@@ -96,7 +100,6 @@ def summarise(rows: list[dict], metric: str = "chamfer_distance_30k") -> str:
     lines = [head, "|" + "---|" * (len(touches) + 1)]
     for cat in [*cats, "mean"]:
         vals = [cell.get((cat, t), []) for t in touches]
-        digits = 3 if metric.startswith("fscore") else 1 if metric.startswith("placement") else 5
         text = [f"{np.mean(v):.{digits}f} ± {np.std(v):.{digits}f}" if v else "-" for v in vals]
         name = f"**{cat}**" if cat == "mean" else cat
         lines.append(f"| {name} | " + " | ".join(text) + " |")

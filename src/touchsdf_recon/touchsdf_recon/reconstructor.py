@@ -102,6 +102,7 @@ class Reconstructor:
         self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
         self._pending: list[Start] = []  # starts fit_first left for fit_pending
+        self._pending_samples: tuple = ()  # and the samples fit_first fitted (same for both)
 
     @property
     def estimating(self) -> bool:
@@ -117,7 +118,8 @@ class Reconstructor:
 
     def reset(self) -> None:
         self.patches.clear()
-        self.latent, self.last_fit, self.cold_at, self._pending = None, None, 0, []
+        self.latent, self.last_fit, self.cold_at = None, None, 0
+        self._pending, self._pending_samples = [], ()
         self.hypotheses, self.searched_at, self.last_placement_fit = [], 0, None
 
     def up_normalised(self) -> np.ndarray:
@@ -270,12 +272,13 @@ class Reconstructor:
         if self.estimating:
             return self._fit_placement(points, sdf, bound, warm_start)
         first, *self._pending = self._starts(points, sdf, warm_start)
+        self._pending_samples = (points, sdf, bound)  # fit_pending's losses compare on these
         return self._keep(self._fit_one(first, points, sdf, bound), len(points))
 
     def _fit_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         if not self.patches:
             raise ValueError("no touches to fit")
-        self._pending = []
+        self._pending, self._pending_samples = [], ()
         return self.all_samples()
 
     def _starts(self, points: np.ndarray, sdf: np.ndarray, warm_start: bool) -> list[Start]:
@@ -307,10 +310,11 @@ class Reconstructor:
         """The starts fit_first left, in one batch, against its result: the new Fit if one of
         them reached a lower loss, else None (the first start's fit stands). Dropped when patches
         came in since fit_first (the losses would not compare; the next fit decides again)."""
-        starts, self._pending = self._pending, []
+        starts, samples = self._pending, self._pending_samples
+        self._pending, self._pending_samples = [], ()
         if not starts or self.last_fit is None or self.last_fit.num_touches != len(self.patches):
             return None
-        points, sdf, bound = self.all_samples()
+        points, sdf, bound = samples
         fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config, lower_bound=bound)
         best = min(fits, key=lambda f: f.loss)  # ties: the earlier start
         if not best.loss < self.last_fit.result.loss:
