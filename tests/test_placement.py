@@ -10,7 +10,13 @@ import pytest
 import torch
 import trimesh
 from touchsdf_objects.objects import load_object
-from touchsdf_recon.placement import Hypothesis, PlacementConfig, yaw_spread_deg
+from touchsdf_recon.placement import (
+    Hypothesis,
+    PlacementConfig,
+    fresh_hypotheses,
+    matched_codes,
+    yaw_spread_deg,
+)
 from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
 from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 from touchsdf_sim.scene import SceneConfig, placement_pose
@@ -128,6 +134,44 @@ def test_a_wrong_yaw_size_and_position_are_found_from_touches_of_a_known_shape(
     true_frame = (recon.to_world(mesh.vertices) - pose[:3, 3]) @ pose[:3, :3] / SCALE_M
     m = mesh_metrics(true_frame, mesh.faces, obj.vertices, obj.faces, 0)
     assert m["fscore_1pct"] > 0.6, f"F@1% {m['fscore_1pct']:.3f} in the true frame"
+
+
+def test_each_fresh_hypothesis_starts_from_the_training_code_that_fits_its_own_frame(
+        estimating_recon) -> None:
+    """Surface and near-surface samples of training mug:0 turned 90 degrees about the up axis
+    and 15 % larger: the hypothesis at that yaw and size picks mug:0's own code; the one at the
+    opposite yaw (handle on the other side) does not."""
+    recon = estimating_recon
+    obj, _ = _placed("mug:0")
+    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+    surface, faces = trimesh.sample.sample_surface(mesh, 400, seed=0)
+    normals = np.asarray(mesh.face_normals[faces])
+    offsets = np.repeat([0.0, 0.02, -0.02], 400)
+    object_points = np.tile(surface, (3, 1)) + offsets[:, None] * np.tile(normals, (3, 1))
+    up = recon.up_normalised()
+    yaw, sigma = math.pi / 2, 1.15
+    truth = Hypothesis(recon.mean_latent, yaw=yaw, log_scale=math.log(sigma))
+    rel = truth.matrix(up)
+    told_points = object_points @ rel[:3, :3].T + rel[:3, 3]
+    told_sdf = sigma * offsets
+    config = dataclasses.replace(recon.config.placement, yaw_hypotheses=4,
+                                 scale_hypotheses=(1.0, 1.15))
+    fresh = fresh_hypotheses(config, recon.mean_latent)
+    assert len(fresh) == 8 and all(torch.equal(h.latent, recon.mean_latent) for h in fresh)
+    codes = matched_codes(recon.decoder, recon.training_latents, told_points, told_sdf, up,
+                          fresh, recon.fit_config, subset=256)
+    own = recon.training_latents[recon.training_object_ids.index("mug:0")]
+    at_truth = [i for i, h in enumerate(fresh)
+                if abs(h.yaw - yaw) < 1e-9 and abs(math.exp(h.log_scale) - sigma) < 1e-9]
+    assert len(at_truth) == 1
+    picked = recon.training_object_ids[
+        int(torch.cdist(codes[at_truth[0]][None], recon.training_latents).argmin())]
+    assert torch.equal(codes[at_truth[0]], own), (
+        f"at the true yaw and size the picked code is {picked}'s, not mug:0's")
+    opposite = [i for i, h in enumerate(fresh) if abs(h.yaw - yaw - math.pi) < 1e-9
+                and abs(math.exp(h.log_scale) - sigma) < 1e-9]
+    assert not torch.equal(codes[opposite[0]], own), "the pick does not depend on the yaw"
+    assert len(codes) == len(fresh)
 
 
 def test_known_placement_ignores_the_hypotheses() -> None:

@@ -38,6 +38,9 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   yaw_hypotheses: 8        # estimate: fresh starts with yaws spread over 360 deg ...
   scale_hypotheses: [0.85, 1.0, 1.18]  # ... times these sizes relative to the told one
   yaw_known: false         # the told yaw is right: fresh starts at yaw 0 only
+  code_starts: matched     # fresh starts of a yaw begin at the training code that best explains
+                           # the samples turned to it, at the told size (mean: the mean code)
+  code_points: 128         # samples that score the 166 training codes per yaw (forward only)
   estimate_tilt: false     # also fit a tilt (<= max_tilt_deg) about the two horizontal axes
   max_tilt_deg: 20.0
   survivors: 2             # hypotheses kept after a fit, warm starts of the next

@@ -39,6 +39,11 @@ class PlacementConfig:
     # a fit does not find a wrong size by itself (the latent bends the shape to fit instead)
     scale_hypotheses: tuple[float, ...] = (0.85, 1.0, 1.18)
     survivors: int = 2  # hypotheses carried to the next fit as warm starts
+    # fresh hypotheses start from: "matched" per yaw, the training code that best explains the
+    # samples turned to that yaw at the told size and centre (all sizes of the yaw share it);
+    # "mean" the mean training code (results.md, "Placement from touch", measures both)
+    code_starts: str = "matched"
+    code_points: int = 128  # samples that score the training codes per yaw (forward only)
     search_iterations: int = 300  # iterations of a search (all rungs of the halving)
     refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
     points_per_hypothesis: int = 384  # samples per hypothesis per iteration (shared subset)
@@ -66,6 +71,10 @@ class PlacementConfig:
     def __post_init__(self) -> None:
         if self.mode not in ("known", "estimate"):
             raise ValueError(f"placement mode must be 'known' or 'estimate', got {self.mode!r}")
+        if self.code_starts not in ("mean", "matched"):
+            raise ValueError(f"code_starts must be 'mean' or 'matched', got {self.code_starts!r}")
+        if self.code_points < 16:
+            raise ValueError("code_points must be >= 16")
         if self.yaw_hypotheses < 1 or self.survivors < 1:
             raise ValueError("yaw_hypotheses and survivors must be >= 1")
         if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
@@ -154,12 +163,56 @@ def _rotation(up: torch.Tensor, yaw: torch.Tensor, tilt: torch.Tensor) -> torch.
     return r_yaw @ r_tilt
 
 
-def fresh_hypotheses(config: PlacementConfig, start_latent: torch.Tensor) -> list[Hypothesis]:
-    """The search's cold starts: the prior placement at evenly spread yaws (or the told yaw)."""
+def fresh_yaws(config: PlacementConfig) -> list[float]:
+    """The yaws (radians) of a search's fresh hypotheses: evenly spread, or the told one."""
     n = 1 if config.yaw_known else config.yaw_hypotheses
-    return [Hypothesis(start_latent.detach().float().clone(), yaw=2 * math.pi * i / n,
-                       log_scale=math.log(size))
-            for size in config.scale_hypotheses for i in range(n)]
+    return [2 * math.pi * i / n for i in range(n)]
+
+
+def fresh_hypotheses(config: PlacementConfig, start_latent: torch.Tensor,
+                     yaw_latents: list[torch.Tensor] | None = None) -> list[Hypothesis]:
+    """The search's cold starts: the prior placement at each of fresh_yaws times each size,
+    from ``start_latent`` (the mean code) or, per yaw, from ``yaw_latents`` (matched_codes)."""
+    yaws = fresh_yaws(config)
+    latents = yaw_latents if yaw_latents is not None else [start_latent] * len(yaws)
+    if len(latents) != len(yaws):
+        raise ValueError(f"{len(latents)} yaw latents for {len(yaws)} yaws")
+    return [Hypothesis(code.detach().float().clone(), yaw=yaw, log_scale=math.log(size))
+            for size in config.scale_hypotheses for yaw, code in zip(yaws, latents, strict=True)]
+
+
+def matched_codes(decoder: torch.nn.Module, codes: torch.Tensor, points: np.ndarray,
+                  sdf: np.ndarray, up: np.ndarray, hypotheses: list[Hypothesis],
+                  fit_config: FitConfig, subset: int, lower_bound: np.ndarray | None = None,
+                  seed: int = 0) -> list[torch.Tensor]:
+    """Per hypothesis, the code of ``codes`` (C, L) with the lowest clamped L1 on a random
+    ``subset`` of the samples in that hypothesis's object frame (its yaw and size; residuals in
+    told units, as the fit): a fresh hypothesis then starts near a shape the decoder knows at
+    its own pose, as the known placement's training-code starts do. Forward passes only
+    (len(hypotheses) x C x subset points)."""
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(points), min(subset, len(points)), replace=False)
+    p = torch.as_tensor(np.asarray(points)[pick], dtype=torch.float32)
+    s = torch.as_tensor(np.asarray(sdf)[pick], dtype=torch.float32)
+    b = (torch.zeros(len(pick), dtype=torch.bool) if lower_bound is None
+         else torch.as_tensor(np.asarray(lower_bound, dtype=bool)[pick]))
+    up_t = torch.as_tensor(np.asarray(up, dtype=np.float64) / np.linalg.norm(up)).float()
+    rot = _rotation(up_t, torch.as_tensor([h.yaw for h in hypotheses], dtype=torch.float32),
+                    torch.as_tensor(np.stack([h.tilt for h in hypotheses]), dtype=torch.float32))
+    sigma = torch.exp(torch.as_tensor([h.log_scale for h in hypotheses], dtype=torch.float32))
+    delta = torch.as_tensor(np.stack([h.delta for h in hypotheses]), dtype=torch.float32)
+    q_all = torch.einsum("kij,kmi->kmj", rot, p[None] - delta[:, None]) / sigma[:, None, None]
+    clamp = fit_config.clamp
+    best = []
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=fit_config.bf16):
+        for q, sig in zip(q_all, sigma, strict=True):
+            losses = []
+            for chunk in codes.split(32):
+                pred = decoder(q.expand(len(chunk), -1, -1), chunk).float() * sig
+                r = pred.clamp(-clamp, clamp) - s[None].clamp(-clamp, clamp)
+                losses.append(torch.where(b[None], torch.relu(-r), r.abs()).mean(dim=1))
+            best.append(codes[int(torch.cat(losses).argmin())].clone())
+    return best
 
 
 def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,

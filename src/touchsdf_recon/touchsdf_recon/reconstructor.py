@@ -9,6 +9,7 @@ arrives) and meshes the result with coarse-to-fine marching cubes.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -38,7 +39,9 @@ from touchsdf_recon.placement import (
     PlacementFit,
     fit_placement,
     fresh_hypotheses,
+    fresh_yaws,
     horizontal_axes,
+    matched_codes,
 )
 from touchsdf_recon.recon_config import (  # noqa: F401 - re-exported: the core's config
     MODEL_NAME,
@@ -329,14 +332,22 @@ class Reconstructor:
     def _fit_placement(self, points: np.ndarray, sdf: np.ndarray, bound: np.ndarray | None,
                        warm_start: bool) -> Fit:
         """``placement: estimate``: the last fit's survivors (warm) and, when the touch count
-        has doubled since the last search, fresh yaw x size hypotheses from the mean code.
+        has doubled since the last search, fresh yaw x size hypotheses, each yaw from the
+        training code that best explains the samples turned to it (placement.code_starts).
         (training_code_starts and the support prior's mirrored top apply to known placements
-        only: the first has no placement of its own, the second needs the true box centre.)"""
+        only: the first needs a placement of its own, the second the true box centre.)"""
         cfg = self.config.placement
         n = len(self.patches)
+        t0 = time.perf_counter()
         starts = list(self.hypotheses) if warm_start else []
         if not starts or n >= 2 * self.searched_at:
-            starts += fresh_hypotheses(cfg, self.mean_latent)
+            yaw_latents = None
+            if cfg.code_starts == "matched":  # one code per yaw, scored at the told size
+                at_told = [Hypothesis(self.mean_latent, yaw=yaw) for yaw in fresh_yaws(cfg)]
+                yaw_latents = matched_codes(self.decoder, self.training_latents, points, sdf,
+                                            self.up_normalised(), at_told, self.fit_config,
+                                            cfg.code_points, bound, cfg.seed)
+            starts += fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
             self.searched_at = n
         contact = self.contact_points() if cfg.on_table and cfg.contact_weight > 0 else None
         pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
@@ -345,7 +356,7 @@ class Reconstructor:
         best = pfit.best
         self.latent = best.latent
         result = FitResult(latent=best.latent, loss=best.loss, iterations=pfit.iterations,
-                           time_s=pfit.time_s, converged=False)
+                           time_s=time.perf_counter() - t0, converged=False)  # with the scoring
         self.last_fit = Fit(result, n, self.touch_ids, len(points))
         return self.last_fit
 
