@@ -13,8 +13,11 @@ from touchsdf_objects.objects import load_object
 from touchsdf_recon.placement import (
     Hypothesis,
     PlacementConfig,
+    StartSamples,
     fresh_hypotheses,
+    horizontal_axes,
     matched_codes,
+    registered_offsets,
     yaw_spread_deg,
 )
 from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
@@ -158,8 +161,9 @@ def test_each_fresh_hypothesis_starts_from_the_training_code_that_fits_its_own_f
                                  scale_hypotheses=(1.0, 1.15))
     fresh = fresh_hypotheses(config, recon.mean_latent)
     assert len(fresh) == 8 and all(torch.equal(h.latent, recon.mean_latent) for h in fresh)
-    codes = matched_codes(recon.decoder, recon.training_latents, told_points, told_sdf, up,
-                          fresh, recon.fit_config, subset=256)
+    samples = StartSamples.pick(told_points, told_sdf, up, subset=256)
+    codes = matched_codes(recon.decoder, recon.training_latents, samples, fresh,
+                          recon.fit_config)
     own = recon.training_latents[recon.training_object_ids.index("mug:0")]
     at_truth = [i for i, h in enumerate(fresh)
                 if abs(h.yaw - yaw) < 1e-9 and abs(math.exp(h.log_scale) - sigma) < 1e-9]
@@ -172,6 +176,37 @@ def test_each_fresh_hypothesis_starts_from_the_training_code_that_fits_its_own_f
                 and abs(math.exp(h.log_scale) - sigma) < 1e-9]
     assert not torch.equal(codes[opposite[0]], own), "the pick does not depend on the yaw"
     assert len(codes) == len(fresh)
+
+
+def test_a_fresh_start_stands_on_the_table_at_its_size_and_finds_a_told_centre_2cm_off(
+        estimating_recon) -> None:
+    """Samples of training mug:0 (its own code) standing on the table, told 1.7 cm off along
+    the table: the offset grid moves the start back to within a grid step of the truth, and a
+    start 18 % larger is lifted so that its bottom stays on the table."""
+    recon = estimating_recon
+    obj, pose = _placed("mug:0")
+    recon.set_object(pose, SCALE_M)
+    level = recon.table_level()
+    up = recon.up_normalised()
+    assert (obj.vertices @ up).min() == pytest.approx(level, abs=1e-6), "mug:0 on the table"
+    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+    surface, faces = trimesh.sample.sample_surface(mesh, 400, seed=1)
+    normals = np.asarray(mesh.face_normals[faces])
+    offsets = np.repeat([0.0, 0.02, -0.02], 400)
+    points = np.tile(surface, (3, 1)) + offsets[:, None] * np.tile(normals, (3, 1))
+    a, b = horizontal_axes(up)
+    told_off = 0.06 * a - 0.05 * b  # where the truth is, seen from the told centre
+    samples = StartSamples.pick(points + told_off, offsets, up, subset=256)
+    own = recon.training_latents[recon.training_object_ids.index("mug:0")]
+    config = dataclasses.replace(recon.config.placement, offset_steps=5, offset_range=0.1)
+    start, larger = registered_offsets(
+        recon.decoder, samples, [Hypothesis(own), Hypothesis(own, log_scale=math.log(1.18))],
+        level, config, recon.fit_config)
+    assert np.abs(start.delta - told_off).max() <= 0.025 + 1e-9, (
+        f"offset {start.delta} not within half a grid step (0.025) of {told_off}")
+    lifted = (larger.delta - start.delta) @ up
+    assert lifted == pytest.approx(-0.18 * level, abs=0.03), (
+        f"the 18 % larger start moved {lifted:.3f} up, expected {-0.18 * level:.3f}")
 
 
 def test_known_placement_ignores_the_hypotheses() -> None:

@@ -4,7 +4,9 @@
     python tools/placement_table.py        # prints the table (paste into results.md)
 
 Reads placement_<condition>.csv (evaluate --placement ... --placement-error ..., 20 touches,
-12 unseen procedural + 10 real test objects; commands in tools/regenerate_results.sh) and gives,
+12 unseen procedural + 10 real test objects; commands in tools/regenerate_results.sh; the
+`_mean_code` run is the estimate before placement.code_starts: matched, kept for comparison,
+the same as `--recon-config` with `code_starts: mean` would give) and gives,
 per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to the known
 placement, and the placement error after the fit: centre offset (mm), |size error| (%), and the
 yaw error (deg) of the objects whose yaw is visible (mugs, cameras; a bowl looks the same
@@ -30,6 +32,8 @@ CONDITIONS = {  # CSV stem -> label (the first is the reference of the ratio)
     "placement_known": "known (the truth)",
     "placement_known_2cm20any": "known, told 2 cm / 20 % / any yaw off",
     "placement_estimate_1cm10": "estimate, told 1 cm / 10 % / 0 deg off",
+    "placement_estimate_2cm20any_mean_code": "estimate from the mean code (before), told 2 cm "
+                                             "/ 20 % / any yaw off",
     "placement_estimate_2cm20any": "estimate, told 2 cm / 20 % / any yaw off",
     "placement_estimate_2cm20any_tilt10": "estimate (+ tilt), told 2 cm / 20 % / any yaw / 10 deg",
 }

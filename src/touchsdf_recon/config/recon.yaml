@@ -41,6 +41,9 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   code_starts: matched     # fresh starts of a yaw begin at the training code that best explains
                            # the samples turned to it, at the told size (mean: the mean code)
   code_points: 128         # samples that score the 166 training codes per yaw (forward only)
+  offset_steps: 5          # fresh starts stand on the table at their size, at the best of 5 x 5
+  offset_range: 0.1        # offsets along it within +-0.1 (normalised; 2 cm at 0.2 m), scored
+                           # like the codes (offset_steps 1: all at the told centre)
   estimate_tilt: false     # also fit a tilt (<= max_tilt_deg) about the two horizontal axes
   max_tilt_deg: 20.0
   survivors: 2             # hypotheses kept after a fit, warm starts of the next

@@ -18,6 +18,7 @@ not stay wrong. All in the prior's normalised frame (units: normalised, radians)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -44,8 +45,16 @@ class PlacementConfig:
     # "mean" the mean training code (results.md, "Placement from touch", measures both)
     code_starts: str = "matched"
     code_points: int = 128  # samples that score the training codes per yaw (forward only)
+    # fresh hypotheses stand on the table at their size and start at the best of
+    # offset_steps^2 offsets along it within +-offset_range (normalised units; 0.1 = 2 cm at
+    # 0.2 m), scored by forward passes; 1: all at the told centre (no registration)
+    offset_steps: int = 5
+    offset_range: float = 0.1
     search_iterations: int = 300  # iterations of a search (all rungs of the halving)
     refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
+    # a search's first iterations move only the placement of the fresh hypotheses, their codes
+    # held (a rigid registration of each start's shape), then codes and placement together
+    register_iterations: int = 0
     points_per_hypothesis: int = 384  # samples per hypothesis per iteration (shared subset)
     lr_latent: float = 0.01  # Adam step sizes: latent code, fresh hypotheses
     lr_latent_warm: float = 0.002  # ... latent code, warm-started hypotheses
@@ -75,6 +84,8 @@ class PlacementConfig:
             raise ValueError(f"code_starts must be 'mean' or 'matched', got {self.code_starts!r}")
         if self.code_points < 16:
             raise ValueError("code_points must be >= 16")
+        if self.offset_steps < 1 or not 0 <= self.offset_range <= self.max_translation:
+            raise ValueError("offset_steps must be >= 1 and offset_range in [0, max_translation]")
         if self.yaw_hypotheses < 1 or self.survivors < 1:
             raise ValueError("yaw_hypotheses and survivors must be >= 1")
         if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
@@ -181,38 +192,85 @@ def fresh_hypotheses(config: PlacementConfig, start_latent: torch.Tensor,
             for size in config.scale_hypotheses for yaw, code in zip(yaws, latents, strict=True)]
 
 
-def matched_codes(decoder: torch.nn.Module, codes: torch.Tensor, points: np.ndarray,
-                  sdf: np.ndarray, up: np.ndarray, hypotheses: list[Hypothesis],
-                  fit_config: FitConfig, subset: int, lower_bound: np.ndarray | None = None,
-                  seed: int = 0) -> list[torch.Tensor]:
-    """Per hypothesis, the code of ``codes`` (C, L) with the lowest clamped L1 on a random
-    ``subset`` of the samples in that hypothesis's object frame (its yaw and size; residuals in
-    told units, as the fit): a fresh hypothesis then starts near a shape the decoder knows at
+@dataclass(frozen=True)
+class StartSamples:
+    """A fixed random subset of the fit samples that scores starts by forward passes alone
+    (clamped L1 in told units, lower bounds one-sided, as the fit's objective)."""
+
+    points: torch.Tensor  # (M, 3) told normalised frame
+    sdf: torch.Tensor  # (M,)
+    lower_bound: torch.Tensor  # (M,) bool
+    up: torch.Tensor  # (3,) unit table normal
+
+    @staticmethod
+    def pick(points: np.ndarray, sdf: np.ndarray, up: np.ndarray, subset: int,
+             lower_bound: np.ndarray | None = None, seed: int = 0) -> StartSamples:
+        pick = np.random.default_rng(seed).choice(len(points), min(subset, len(points)),
+                                                  replace=False)
+        bound = (np.zeros(len(points), bool) if lower_bound is None
+                 else np.asarray(lower_bound, dtype=bool))
+        up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+        return StartSamples(torch.as_tensor(np.asarray(points)[pick], dtype=torch.float32),
+                            torch.as_tensor(np.asarray(sdf)[pick], dtype=torch.float32),
+                            torch.as_tensor(bound[pick]), torch.as_tensor(up).float())
+
+    def losses(self, decoder: torch.nn.Module, hypotheses: list[Hypothesis],
+               latents: torch.Tensor, fit_config: FitConfig, chunk: int = 64) -> torch.Tensor:
+        """(K,) loss of each hypothesis's placement with the matching row of ``latents``."""
+        rot = _rotation(self.up, torch.as_tensor([h.yaw for h in hypotheses], dtype=torch.float32),
+                        torch.as_tensor(np.stack([h.tilt for h in hypotheses]), dtype=torch.float32))
+        sigma = torch.exp(torch.as_tensor([h.log_scale for h in hypotheses], dtype=torch.float32))
+        delta = torch.as_tensor(np.stack([h.delta for h in hypotheses]), dtype=torch.float32)
+        clamp, target = fit_config.clamp, self.sdf.clamp(-fit_config.clamp, fit_config.clamp)
+        out = []
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
+                                             enabled=fit_config.bf16):
+            for k in range(0, len(hypotheses), chunk):
+                r_, d_, s_ = rot[k:k + chunk], delta[k:k + chunk], sigma[k:k + chunk]
+                q = torch.einsum("kij,kmi->kmj", r_, self.points[None] - d_[:, None])
+                pred = decoder(q / s_[:, None, None], latents[k:k + chunk]).float()
+                r = (pred * s_[:, None]).clamp(-clamp, clamp) - target[None]
+                out.append(torch.where(self.lower_bound[None], torch.relu(-r), r.abs()).mean(1))
+        return torch.cat(out)
+
+
+def matched_codes(decoder: torch.nn.Module, codes: torch.Tensor, samples: StartSamples,
+                  hypotheses: list[Hypothesis], fit_config: FitConfig) -> list[torch.Tensor]:
+    """Per hypothesis, the code of ``codes`` (C, L) that best explains ``samples`` in that
+    hypothesis's object frame: a fresh hypothesis then starts near a shape the decoder knows at
     its own pose, as the known placement's training-code starts do. Forward passes only
     (len(hypotheses) x C x subset points)."""
-    rng = np.random.default_rng(seed)
-    pick = rng.choice(len(points), min(subset, len(points)), replace=False)
-    p = torch.as_tensor(np.asarray(points)[pick], dtype=torch.float32)
-    s = torch.as_tensor(np.asarray(sdf)[pick], dtype=torch.float32)
-    b = (torch.zeros(len(pick), dtype=torch.bool) if lower_bound is None
-         else torch.as_tensor(np.asarray(lower_bound, dtype=bool)[pick]))
-    up_t = torch.as_tensor(np.asarray(up, dtype=np.float64) / np.linalg.norm(up)).float()
-    rot = _rotation(up_t, torch.as_tensor([h.yaw for h in hypotheses], dtype=torch.float32),
-                    torch.as_tensor(np.stack([h.tilt for h in hypotheses]), dtype=torch.float32))
-    sigma = torch.exp(torch.as_tensor([h.log_scale for h in hypotheses], dtype=torch.float32))
-    delta = torch.as_tensor(np.stack([h.delta for h in hypotheses]), dtype=torch.float32)
-    q_all = torch.einsum("kij,kmi->kmj", rot, p[None] - delta[:, None]) / sigma[:, None, None]
-    clamp = fit_config.clamp
     best = []
-    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=fit_config.bf16):
-        for q, sig in zip(q_all, sigma, strict=True):
-            losses = []
-            for chunk in codes.split(32):
-                pred = decoder(q.expand(len(chunk), -1, -1), chunk).float() * sig
-                r = pred.clamp(-clamp, clamp) - s[None].clamp(-clamp, clamp)
-                losses.append(torch.where(b[None], torch.relu(-r), r.abs()).mean(dim=1))
-            best.append(codes[int(torch.cat(losses).argmin())].clone())
+    for h in hypotheses:
+        losses = samples.losses(decoder, [h] * len(codes), codes, fit_config)
+        best.append(codes[int(losses.argmin())].clone())
     return best
+
+
+def registered_offsets(decoder: torch.nn.Module, samples: StartSamples,
+                       hypotheses: list[Hypothesis], table_level: float,
+                       config: PlacementConfig, fit_config: FitConfig) -> list[Hypothesis]:
+    """Each hypothesis moved so that it stands on the table at its size (a size other than the
+    told one, scaled about the told centre, would float or sink) and, over a square grid of
+    ``offset_steps``^2 offsets along the table within +-``offset_range``, to the offset whose
+    forward loss with its own code is lowest. The fit's clamp (0.1) leaves residuals further
+    off the surface than that without a gradient, so a told centre 2 cm off (0.1 at 0.2 m)
+    is found by this grid, not by the fit. Forward passes only."""
+    up = samples.up.double().numpy()
+    a, b = horizontal_axes(up)
+    steps = np.linspace(-config.offset_range, config.offset_range, config.offset_steps)
+    grid = [i * a + j * b for i in steps for j in steps] if config.offset_steps > 1 else [0 * a]
+    moved, candidates = [], []
+    for h in hypotheses:
+        sigma = math.exp(h.log_scale)
+        stand = (1.0 - sigma) * table_level * up  # bottom from sigma * level back to level
+        base = dataclasses.replace(h, delta=np.asarray(h.delta, dtype=np.float64) + stand)
+        moved.append(base)
+        candidates += [dataclasses.replace(base, delta=base.delta + g) for g in grid]
+    latents = torch.stack([c.latent.float() for c in candidates])
+    losses = samples.losses(decoder, candidates, latents, fit_config).view(len(moved), len(grid))
+    return [dataclasses.replace(m, delta=m.delta + grid[int(row.argmin())])
+            for m, row in zip(moved, losses, strict=True)]
 
 
 def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
@@ -307,7 +365,9 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
             loss_k = objective(p_all[idx], s_all[idx], b_all[idx], pose, latent)
             opt.zero_grad(set_to_none=True)
             loss_k.sum().backward()
-            _adam_step_scaled(opt, latent, lr_lat)
+            registering = total + it < config.register_iterations
+            _adam_step_scaled(opt, latent, torch.where(warm, lr_lat, 0.0) if registering
+                              else lr_lat)
             with torch.no_grad():
                 pose[0].clamp_(-config.max_translation, config.max_translation)
                 pose[2].clamp_(-max_tilt, max_tilt)

@@ -37,11 +37,13 @@ from touchsdf_recon.meshing import (
 from touchsdf_recon.placement import (
     Hypothesis,
     PlacementFit,
+    StartSamples,
     fit_placement,
     fresh_hypotheses,
     fresh_yaws,
     horizontal_axes,
     matched_codes,
+    registered_offsets,
 )
 from touchsdf_recon.recon_config import (  # noqa: F401 - re-exported: the core's config
     MODEL_NAME,
@@ -333,7 +335,9 @@ class Reconstructor:
                        warm_start: bool) -> Fit:
         """``placement: estimate``: the last fit's survivors (warm) and, when the touch count
         has doubled since the last search, fresh yaw x size hypotheses, each yaw from the
-        training code that best explains the samples turned to it (placement.code_starts).
+        training code that best explains the samples turned to it (placement.code_starts),
+        each standing on the table at its size and at the best offset of a grid along it
+        (placement.offset_steps). Code and offset are scored by forward passes only.
         (training_code_starts and the support prior's mirrored top apply to known placements
         only: the first needs a placement of its own, the second the true box centre.)"""
         cfg = self.config.placement
@@ -341,13 +345,18 @@ class Reconstructor:
         t0 = time.perf_counter()
         starts = list(self.hypotheses) if warm_start else []
         if not starts or n >= 2 * self.searched_at:
+            samples = StartSamples.pick(points, sdf, self.up_normalised(), cfg.code_points,
+                                        bound, cfg.seed)
             yaw_latents = None
             if cfg.code_starts == "matched":  # one code per yaw, scored at the told size
                 at_told = [Hypothesis(self.mean_latent, yaw=yaw) for yaw in fresh_yaws(cfg)]
-                yaw_latents = matched_codes(self.decoder, self.training_latents, points, sdf,
-                                            self.up_normalised(), at_told, self.fit_config,
-                                            cfg.code_points, bound, cfg.seed)
-            starts += fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
+                yaw_latents = matched_codes(self.decoder, self.training_latents, samples,
+                                            at_told, self.fit_config)
+            fresh = fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
+            if cfg.offset_steps > 1:  # 1: every fresh start at the told centre, as before
+                fresh = registered_offsets(self.decoder, samples, fresh, self.table_level(),
+                                           cfg, self.fit_config)
+            starts += fresh
             self.searched_at = n
         contact = self.contact_points() if cfg.on_table and cfg.contact_weight > 0 else None
         pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
