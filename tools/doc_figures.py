@@ -48,6 +48,7 @@ STATS: dict[str, Callable[[list[float]], float]] = {
     "min": min,
     "max": max,
     "first": lambda v: v[0],
+    "last": lambda v: v[-1],  # the latest rerun of a section
 }
 
 
@@ -375,9 +376,9 @@ FIGURES: tuple[Figure, ...] = (
     fig(RM, "| incremental update (+1 touch, warm start) | {}-{} s |",
         Bench(FIT, WARM, "min"), Bench(FIT, WARM, "max")),
     fig(RM, "20 touches | {} s ({}x the known {} s) |",
-        Bench(FIT, r"placement estimate .*?:\s+([\d.]+) s full fit"),
-        Bench(FIT, r"goal: estimate full fit .*? = ([\d.]+)x"),
-        Bench(FIT, r"placement known .*?:\s+([\d.]+) s full fit")),
+        Bench(FIT, r"placement estimate .*?:\s+([\d.]+) s full fit", "last"),
+        Bench(FIT, r"goal: estimate full fit .*? = ([\d.]+)x", "last"),
+        Bench(FIT, r"placement known .*?:\s+([\d.]+) s full fit", "last")),
     fig(RM, "a 20-touch fit | {} s ({}x the +1 touch fit beside it) |",
         Bench(FIT, r"next touch \(active\), known:\s+([\d.]+) s"),
         Bench(FIT, r"goal: decision .*? = ([\d.]+)x")),

@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""Offline variants of the placement search on fixed touches (docs/results.md, "Placement from
+touch": the draws and the variants tried).
+
+The placement table runs `evaluate` end to end; trying a search variant that way re-simulates
+every touch. Here the touches are simulated once per object and draw, and every variant fits the
+same ones (identical to evaluate's: same seed, same touches, same told placement).
+
+    python tools/placement_search_dev.py collect --seed 1             # touches of the 22 objects
+    python tools/placement_search_dev.py fit known --seed 1 --placement '{"mode": "known"}'
+    python tools/placement_search_dev.py fit shipped --seed 1
+    python tools/placement_search_dev.py fit mean_code --seed 1 \\
+        --placement '{"code_starts": "mean", "offset_steps": 1}'
+    python tools/placement_search_dev.py fit truth --seed 0 --from-truth \\
+        --placement '{"yaw_known": true, "scale_hypotheses": [1.0]}'
+    python tools/placement_search_dev.py compare mean_code shipped     # over every draw fitted
+
+Files go to runs/placement_search_dev/ (gitignored). Seed 0's known-placement reference is
+docs/results/placement_known.csv; other seeds need `fit known` first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import pickle
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "runs" / "placement_search_dev"
+OBJECTS = [f"{c}:{i}" for c in ("bowl", "bottle", "camera", "jar", "guitar", "mug")
+           for i in (1000, 1001)] + [
+    "ycb:025_mug", "ycb:024_bowl", "ycb:006_mustard_bottle", "objsim:waterbottle",
+    "ycb:005_tomato_soup_can", "ycb:065-d_cups", "ycb:065-h_cups", "objsim:wineglass",
+    "genesis:camera", "pybullet:mug"]  # the placement table's: 12 unseen + the real test split
+
+
+def _touches_path(spec: str, error: str, seed: int) -> Path:
+    return OUT / "touches" / f"{spec.replace(':', '_')}_{error.replace(',', '_')}_s{seed}.pkl"
+
+
+def _collect_one(job: tuple[str, str, int]) -> str:
+    import torch
+
+    torch.set_num_threads(1)
+    from touchsdf_objects.objects import load_object
+    from touchsdf_perception.contact_segmentation import SegmentationConfig
+    from touchsdf_perception.predictor import PatchPredictor
+    from touchsdf_perception.touch_cnn import shipped_model_dir
+    from touchsdf_sim.placement_prior import PlacementError, told_placement
+    from touchsdf_sim.session import SimSession
+
+    spec, error, seed = job
+    session = SimSession(spec, seed=seed, arm="xarm6", accessible_only=True)
+    predictor = PatchPredictor("cnn", str(shipped_model_dir()),
+                               segmentation=SegmentationConfig(enabled=True))
+    truth_pose, truth_scale = session.placement.pose, session.placement.scale
+    told_pose, told_scale = told_placement(truth_pose, truth_scale, PlacementError.parse(error),
+                                           seed, 0.0)
+    patches, attempts = [], 0
+    while len(patches) < 20 and attempts < 200:  # evaluate's loop, random touches
+        attempts += 1
+        contact = session.touch()
+        if not contact.ok:
+            continue
+        patch = predictor.predict(contact.penetration_map[None], contact.sensor_pose[None])[0]
+        if len(patch):
+            patches.append((contact.touch_id, patch.points_world, patch.normals_world,
+                            patch.sdf_offsets))
+    session.close()
+    truth = load_object(spec)
+    path = _touches_path(spec, error, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as fh:
+        pickle.dump({"spec": spec, "truth_pose": truth_pose, "truth_scale": truth_scale,
+                     "told_pose": told_pose, "told_scale": told_scale, "patches": patches,
+                     "vertices": truth.vertices, "faces": truth.faces}, fh)
+    return f"{spec}: {len(patches)} touches"
+
+
+def _fit_one(job: tuple[Path, dict, bool]) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    from touchsdf_recon.meshing import normalised_vertices
+    from touchsdf_recon.metrics import mesh_metrics
+    from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+    from touchsdf_sim.placement_prior import placement_error_of
+
+    path, placement, from_truth = job
+    with open(path, "rb") as fh:
+        d = pickle.load(fh)
+    config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
+    values = {"mode": "estimate", **{k: tuple(v) if isinstance(v, list) else v
+                                     for k, v in placement.items()}}
+    config = dataclasses.replace(config, placement=dataclasses.replace(config.placement,
+                                                                       **values))
+    recon = Reconstructor(config)
+    told = ((d["truth_pose"], d["truth_scale"]) if from_truth or values["mode"] == "known"
+            else (d["told_pose"], d["told_scale"]))
+    recon.set_object(*told)
+    for touch_id, points, normals, offsets in d["patches"]:
+        recon.add_patch(touch_id, points, normals, offsets)
+    t0 = time.perf_counter()
+    fit = recon.fit()
+    fit_s = time.perf_counter() - t0
+    mesh = recon.mesh(final=True)
+    vertices = normalised_vertices(recon.to_world(mesh.vertices), d["truth_pose"],
+                                   d["truth_scale"])
+    m = mesh_metrics(vertices, mesh.faces, d["vertices"], d["faces"], 0)
+    return {"object": d["spec"], "cd30k": m["chamfer_distance_30k"], "f1": m["fscore_1pct"],
+            "fit_s": fit_s, "loss_m": fit.result.loss * told[1],  # told units -> metres
+            **placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])}
+
+
+def _known(seed: int) -> dict[str, float]:
+    if seed == 0:
+        with open(ROOT / "docs" / "results" / "placement_known.csv") as fh:
+            return {r["object"]: float(r["chamfer_distance_30k"]) for r in csv.DictReader(fh)}
+    path = OUT / f"known_s{seed}.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} missing: run `fit known --seed {seed} --placement "
+                                "'{\"mode\": \"known\"}'` first")
+    return {r["object"]: r["cd30k"] for r in json.loads(path.read_text())}
+
+
+def _is_procedural(spec: str) -> bool:
+    return spec.split(":")[1].isdigit()
+
+
+def compare(tags: list[str]) -> None:
+    print("| variant | split | runs | ratio of mean CD30k | median ratio | F@1% | fit (s) |")
+    print("|---|---|---|---|---|---|---|")
+    for tag in tags:
+        rows = []
+        for path in sorted(OUT.glob(f"{tag}_s*.json")):
+            seed = int(path.stem.rsplit("_s", 1)[1])
+            known = _known(seed)
+            rows += [(r, known[r["object"]]) for r in json.loads(path.read_text())]
+        for split, keep in (("procedural", True), ("real", False)):
+            rs = [(r, k) for r, k in rows if _is_procedural(r["object"]) == keep]
+            if not rs:
+                continue
+            ratio = np.mean([r["cd30k"] for r, _ in rs]) / np.mean([k for _, k in rs])
+            median = np.median([r["cd30k"] / k for r, k in rs])
+            print(f"| {tag} | {split} | {len(rs)} | {ratio:.2f}x | {median:.2f}x | "
+                  f"{np.mean([r['f1'] for r, _ in rs]):.3f} | "
+                  f"{np.mean([r['fit_s'] for r, _ in rs]):.1f} |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("collect", help="simulate and perceive the touches once")
+    f = sub.add_parser("fit", help="fit every collected object with a placement variant")
+    for p in (c, f):
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--error", default="0.02,0.2,any,0", help="told error POS,SCALE,YAW,TILT")
+        p.add_argument("--workers", type=int, default=2)
+    f.add_argument("tag")
+    f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
+    f.add_argument("--from-truth", action="store_true", help="told = the true placement")
+    k = sub.add_parser("compare", help="table of fitted variants over every draw")
+    k.add_argument("tags", nargs="+")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "compare":
+            compare(args.tags)
+            return 0
+        if args.command == "collect":
+            with ProcessPoolExecutor(args.workers) as pool:
+                for line in pool.map(_collect_one, [(s, args.error, args.seed) for s in OBJECTS]):
+                    print(line, flush=True)
+            return 0
+        placement = json.loads(args.placement)
+        paths = [_touches_path(s, args.error, args.seed) for s in OBJECTS]
+        missing = [p.name for p in paths if not p.is_file()]
+        if missing:
+            raise FileNotFoundError(f"no touches for {missing[0]} (run collect --seed "
+                                    f"{args.seed} --error {args.error})")
+        with ProcessPoolExecutor(args.workers) as pool:
+            rows = list(pool.map(_fit_one, [(p, placement, args.from_truth) for p in paths]))
+        OUT.mkdir(parents=True, exist_ok=True)
+        (OUT / f"{args.tag}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
+        for r in rows:
+            print(f"{r['object']:24s} CD30k {r['cd30k']:.5f} F@1% {r['f1']:.2f} loss "
+                  f"{r['loss_m'] * 1e6:6.1f} um centre {r['placement_position_error_mm']:5.1f} mm "
+                  f"size {r['placement_scale_error_pct']:6.1f} % "
+                  f"yaw {r['placement_yaw_error_deg']:4.0f} deg, {r['fit_s']:.1f} s")
+        return 0
+    except (FileNotFoundError, ValueError, json.JSONDecodeError) as err:
+        print(f"placement_search_dev: error: {err}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
