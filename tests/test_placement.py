@@ -80,7 +80,9 @@ def test_yaw_spread_counts_only_hypotheses_nearly_as_good_as_the_best() -> None:
 
 def test_placement_config_refuses_nonsense() -> None:
     for bad in ({"mode": "guess"}, {"yaw_hypotheses": 0}, {"scale_hypotheses": ()},
-                {"scale_hypotheses": (3.0,)}, {"max_tilt_deg": 90.0}, {"lr_rotation": 0.0}):
+                {"scale_hypotheses": (3.0,)}, {"max_tilt_deg": 90.0}, {"lr_rotation": 0.0},
+                {"code_starts": "best"}, {"code_points": 4}, {"offset_steps": 0},
+                {"offset_range": 0.5}, {"register_iterations": -1}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
 

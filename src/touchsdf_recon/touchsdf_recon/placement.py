@@ -7,8 +7,10 @@ estimates a similarity transform of the normalised frame relative to that prior,
 
 with the latent code, by minimising the same clamped L1 as the latent fit (targets scale by
 1/sigma). A bad start is the usual failure (a mug's handle on the wrong side stays there), so
-a search starts several hypotheses, their yaws spread over the circle times a few sizes, and
-keeps the best by successive halving: all hypotheses run side by side in one batched decoder
+a search starts several hypotheses, their yaws spread over the circle times a few sizes, each
+placed first by forward passes alone (the training code that best explains the samples at its
+yaw; standing on the table at its size, at the best offset of a grid along it), and keeps the
+best by successive halving: all hypotheses run side by side in one batched decoder
 pass, and at each rung (Adam restarted) the worse half by windowed loss on the same point
 subsets is dropped.
 Survivors of one fit are warm starts of the next, beside fresh hypotheses when a new search is
@@ -53,7 +55,8 @@ class PlacementConfig:
     search_iterations: int = 300  # iterations of a search (all rungs of the halving)
     refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
     # a search's first iterations move only the placement of the fresh hypotheses, their codes
-    # held (a rigid registration of each start's shape), then codes and placement together
+    # held (a rigid registration of each start's shape), then codes and placement together;
+    # 0: off (60 measured worse on real objects: results.md, "Placement from touch")
     register_iterations: int = 0
     points_per_hypothesis: int = 384  # samples per hypothesis per iteration (shared subset)
     lr_latent: float = 0.01  # Adam step sizes: latent code, fresh hypotheses
@@ -86,8 +89,9 @@ class PlacementConfig:
             raise ValueError("code_points must be >= 16")
         if self.offset_steps < 1 or not 0 <= self.offset_range <= self.max_translation:
             raise ValueError("offset_steps must be >= 1 and offset_range in [0, max_translation]")
-        if self.yaw_hypotheses < 1 or self.survivors < 1:
-            raise ValueError("yaw_hypotheses and survivors must be >= 1")
+        if self.yaw_hypotheses < 1 or self.survivors < 1 or self.register_iterations < 0:
+            raise ValueError("yaw_hypotheses and survivors must be >= 1, register_iterations "
+                             ">= 0")
         if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
             raise ValueError("search_iterations, refine_iterations and window must be >= 1")
         if not self.scale_hypotheses or not all(
