@@ -182,7 +182,7 @@ def test_each_fresh_hypothesis_starts_from_the_training_code_that_fits_its_own_f
 
 def test_a_fresh_start_stands_on_the_table_at_its_size_and_finds_a_told_centre_2cm_off(
         estimating_recon) -> None:
-    """Samples of training mug:0 (its own code) standing on the table, told 1.7 cm off along
+    """Samples of training mug:0 (its own code) standing on the table, told 1.6 cm off along
     the table: the offset grid moves the start back to within a grid step of the truth, and a
     start 18 % larger is lifted so that its bottom stays on the table."""
     recon = estimating_recon

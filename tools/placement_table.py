@@ -5,8 +5,8 @@
 
 Reads placement_<condition>.csv (evaluate --placement ... --placement-error ..., 20 touches,
 12 unseen procedural + 10 real test objects; commands in tools/regenerate_results.sh; the
-`_mean_code` run is the estimate before placement.code_starts: matched, kept for comparison,
-the same as `--recon-config` with `code_starts: mean` would give) and gives,
+`_mean_code` run is the estimate before matched codes and offsets, kept for comparison:
+`--recon-config src/touchsdf_recon/config/ablations/recon_placement_mean_code.yaml`) and gives,
 per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to the known
 placement, and the placement error after the fit: centre offset (mm), |size error| (%), and the
 yaw error (deg) of the objects whose yaw is visible (mugs, cameras; a bowl looks the same

@@ -81,6 +81,12 @@ keep runs/placement/est_1cm10/results.csv docs/results/placement_estimate_1cm10.
 timed placement_estimate_2cm20any evaluate $PLACED --placement estimate \
   --placement-error 0.02,0.2,any,0 --output runs/placement/est_2cm20any
 keep runs/placement/est_2cm20any/results.csv docs/results/placement_estimate_2cm20any.csv
+timed placement_estimate_2cm20any_mean_code evaluate $PLACED --placement estimate \
+  --placement-error 0.02,0.2,any,0 \
+  --recon-config src/touchsdf_recon/config/ablations/recon_placement_mean_code.yaml \
+  --output runs/placement/est_2cm20any_mean_code
+keep runs/placement/est_2cm20any_mean_code/results.csv \
+  docs/results/placement_estimate_2cm20any_mean_code.csv
 timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
   --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
 keep runs/placement/est_2cm20any_tilt10/results.csv \
