@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from .losses import clamped_l1, latent_regulariser
+from .losses import bounded_clamped_l1, clamped_l1, latent_regulariser
 
 
 @dataclass(frozen=True)
@@ -175,8 +175,7 @@ def _fit_loss(pred: torch.Tensor, target: torch.Tensor, bound: torch.Tensor | No
     """Clamped L1; where ``bound`` is set the target is a lower bound (one-sided hinge)."""
     if bound is None:
         return clamped_l1(pred, target, delta)
-    r = pred.float().clamp(-delta, delta) - target.float().clamp(-delta, delta)
-    return torch.where(bound, torch.relu(-r), r.abs()).mean()
+    return bounded_clamped_l1(pred, target, bound, delta)
 
 
 def fit_latent(

@@ -20,6 +20,16 @@ def clamped_l1(pred: torch.Tensor, target: torch.Tensor, delta: float) -> torch.
     return (pred - target).abs().mean()
 
 
+def bounded_clamped_l1(pred: torch.Tensor, target: torch.Tensor, lower_bound: torch.Tensor,
+                       delta: float, dim: int | None = None) -> torch.Tensor:
+    """clamped_l1 where ``lower_bound`` is False; where True the target is only a lower bound
+    (free space: a prediction above it costs nothing, one below it the hinge). Broadcasts;
+    ``dim``: the mean over that dimension (None: over all)."""
+    r = pred.float().clamp(-delta, delta) - target.float().clamp(-delta, delta)
+    err = torch.where(lower_bound, torch.relu(-r), r.abs())
+    return err.mean() if dim is None else err.mean(dim=dim)
+
+
 def latent_regulariser(latents: torch.Tensor, weight: float) -> torch.Tensor:
     """weight * mean over codes of ||z||^2 (the 1/sigma^2 ||z||^2 prior of DeepSDF, eq. 9).
 

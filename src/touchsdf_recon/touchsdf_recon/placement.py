@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from touchsdf_recon.latent_fit import FitConfig
+from touchsdf_recon.losses import bounded_clamped_l1
 
 
 @dataclass(frozen=True)
@@ -225,7 +226,6 @@ class StartSamples:
                         torch.as_tensor(np.stack([h.tilt for h in hypotheses]), dtype=torch.float32))
         sigma = torch.exp(torch.as_tensor([h.log_scale for h in hypotheses], dtype=torch.float32))
         delta = torch.as_tensor(np.stack([h.delta for h in hypotheses]), dtype=torch.float32)
-        clamp, target = fit_config.clamp, self.sdf.clamp(-fit_config.clamp, fit_config.clamp)
         out = []
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
                                              enabled=fit_config.bf16):
@@ -233,8 +233,8 @@ class StartSamples:
                 r_, d_, s_ = rot[k:k + chunk], delta[k:k + chunk], sigma[k:k + chunk]
                 q = torch.einsum("kij,kmi->kmj", r_, self.points[None] - d_[:, None])
                 pred = decoder(q / s_[:, None, None], latents[k:k + chunk]).float()
-                r = (pred * s_[:, None]).clamp(-clamp, clamp) - target[None]
-                out.append(torch.where(self.lower_bound[None], torch.relu(-r), r.abs()).mean(1))
+                out.append(bounded_clamped_l1(pred * s_[:, None], self.sdf, self.lower_bound,
+                                              fit_config.clamp, dim=1))
         return torch.cat(out)
 
 
@@ -345,8 +345,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         return pred.float() / inv_s[:, None]
 
     def objective(p, s, b, params, lat, with_contact=True):
-        r = told_sdf(p, params, lat).clamp(-clamp, clamp) - s[None].clamp(-clamp, clamp)
-        err = torch.where(b[None], torch.relu(-r), r.abs()).mean(dim=1)
+        err = bounded_clamped_l1(told_sdf(p, params, lat), s, b, clamp, dim=1)
         reg = fit_config.reg_weight * lat.float().pow(2).sum(dim=1)
         if contact is not None and with_contact:
             lowest = told_sdf(contact, params, lat).min(dim=1).values
