@@ -14,6 +14,7 @@ from touchsdf_recon.placement import (
     Hypothesis,
     PlacementConfig,
     StartSamples,
+    best_starts,
     fresh_hypotheses,
     horizontal_axes,
     matched_codes,
@@ -38,6 +39,16 @@ def _world_surface(obj, pose: np.ndarray, n: int, seed: int = 0):
     points, faces = trimesh.sample.sample_surface(mesh, n, seed=seed)
     world = SCALE_M * np.asarray(points) @ pose[:3, :3].T + pose[:3, 3]
     return world, np.asarray(mesh.face_normals[faces]) @ pose[:3, :3].T
+
+
+def _near_surface(obj, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """400 surface points of ``obj`` and the same points 0.02 out and in along the normal, in its
+    normalised frame, with their SDF (0, 0.02, -0.02)."""
+    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+    surface, faces = trimesh.sample.sample_surface(mesh, 400, seed=seed)
+    normals = np.asarray(mesh.face_normals[faces])
+    offsets = np.repeat([0.0, 0.02, -0.02], 400)
+    return np.tile(surface, (3, 1)) + offsets[:, None] * np.tile(normals, (3, 1)), offsets
 
 
 # ------------------------------------------------------------------------- told placement
@@ -82,7 +93,8 @@ def test_placement_config_refuses_nonsense() -> None:
     for bad in ({"mode": "guess"}, {"yaw_hypotheses": 0}, {"scale_hypotheses": ()},
                 {"scale_hypotheses": (3.0,)}, {"max_tilt_deg": 90.0}, {"lr_rotation": 0.0},
                 {"code_starts": "best"}, {"code_points": 4}, {"offset_steps": 0},
-                {"offset_range": 0.5}, {"register_iterations": -1}):
+                {"offset_range": 0.5}, {"register_iterations": -1}, {"fresh_keep": -1},
+                {"polish_iterations": -1}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
 
@@ -148,11 +160,7 @@ def test_each_fresh_hypothesis_starts_from_the_training_code_that_fits_its_own_f
     opposite yaw (handle on the other side) does not."""
     recon = estimating_recon
     obj, _ = _placed("mug:0")
-    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
-    surface, faces = trimesh.sample.sample_surface(mesh, 400, seed=0)
-    normals = np.asarray(mesh.face_normals[faces])
-    offsets = np.repeat([0.0, 0.02, -0.02], 400)
-    object_points = np.tile(surface, (3, 1)) + offsets[:, None] * np.tile(normals, (3, 1))
+    object_points, offsets = _near_surface(obj, seed=0)
     up = recon.up_normalised()
     yaw, sigma = math.pi / 2, 1.15
     truth = Hypothesis(recon.mean_latent, yaw=yaw, log_scale=math.log(sigma))
@@ -191,11 +199,7 @@ def test_a_fresh_start_stands_on_the_table_at_its_size_and_finds_a_told_centre_2
     level = recon.table_level()
     up = recon.up_normalised()
     assert (obj.vertices @ up).min() == pytest.approx(level, abs=1e-6), "mug:0 on the table"
-    mesh = trimesh.Trimesh(obj.vertices, obj.faces, process=False)
-    surface, faces = trimesh.sample.sample_surface(mesh, 400, seed=1)
-    normals = np.asarray(mesh.face_normals[faces])
-    offsets = np.repeat([0.0, 0.02, -0.02], 400)
-    points = np.tile(surface, (3, 1)) + offsets[:, None] * np.tile(normals, (3, 1))
+    points, offsets = _near_surface(obj, seed=1)
     a, b = horizontal_axes(up)
     told_off = 0.06 * a - 0.05 * b  # where the truth is, seen from the told centre
     samples = StartSamples.pick(points + told_off, offsets, up, subset=256)
@@ -209,6 +213,65 @@ def test_a_fresh_start_stands_on_the_table_at_its_size_and_finds_a_told_centre_2
     lifted = (larger.delta - start.delta) @ up
     assert lifted == pytest.approx(-0.18 * level, abs=0.03), (
         f"the 18 % larger start moved {lifted:.3f} up, expected {-0.18 * level:.3f}")
+
+
+def test_the_fresh_starts_kept_are_those_whose_forward_loss_is_lowest(estimating_recon) -> None:
+    """Samples of training mug:0 turned 90 degrees and 15 % larger, 4 yaws x 2 sizes all from
+    mug:0's own code: keeping 1 keeps the start at the true yaw and size, keeping 3 keeps it
+    among 3 in their given order, keeping 1 per yaw keeps one size of each yaw (the true one at
+    the true yaw), and a start already scored keeps its score."""
+    recon = estimating_recon
+    obj, _ = _placed("mug:0")
+    object_points, offsets = _near_surface(obj, seed=2)
+    up = recon.up_normalised()
+    own = recon.training_latents[recon.training_object_ids.index("mug:0")]
+    rel = Hypothesis(own, yaw=math.pi / 2, log_scale=math.log(1.15)).matrix(up)
+    samples = StartSamples.pick(object_points @ rel[:3, :3].T + rel[:3, 3], 1.15 * offsets, up,
+                                subset=256)
+    config = dataclasses.replace(recon.config.placement, yaw_hypotheses=4,
+                                 scale_hypotheses=(1.0, 1.15))
+    starts = fresh_hypotheses(config, own)
+    truth = next(i for i, h in enumerate(starts) if abs(h.yaw - math.pi / 2) < 1e-9
+                 and abs(math.exp(h.log_scale) - 1.15) < 1e-9)
+    (best,) = best_starts(recon.decoder, samples, starts, 1, recon.fit_config)
+    assert best is starts[truth], (
+        f"kept yaw {math.degrees(best.yaw):.0f} deg x {math.exp(best.log_scale):.2f}, "
+        "not the true 90 deg x 1.15")
+    three = best_starts(recon.decoder, samples, starts, 3, recon.fit_config)
+    order = [next(i for i, s in enumerate(starts) if s is h) for h in three]
+    assert truth in order and order == sorted(order), f"kept {order}, truth {truth}"
+    per_yaw = best_starts(recon.decoder, samples, starts, 1, recon.fit_config, per_yaw=True)
+    assert sorted(h.yaw for h in per_yaw) == sorted({h.yaw for h in starts}), (
+        "per yaw, one size of each yaw must be kept")
+    assert any(h is starts[truth] for h in per_yaw), "the true size lost at its own yaw"
+    every = best_starts(recon.decoder, samples, starts, 0, recon.fit_config)
+    assert [id(h) for h in every] == [id(h) for h in starts], "keep 0 must keep every start"
+    scored = [dataclasses.replace(h, loss=-1.0) if i == 0 else h for i, h in enumerate(starts)]
+    kept = best_starts(recon.decoder, samples, scored, 2, recon.fit_config)
+    assert kept[0] is scored[0] and kept[1] is scored[truth], "a given score was recomputed"
+
+
+def test_a_polished_search_ends_lower_and_counts_its_iterations() -> None:
+    """Touches of training mug:0 told 1 cm off: the same search with 60 polishing iterations
+    after it ends at a lower loss than without (the polish starts where the search ended: the
+    same seed, the same starts), and the fit reports both phases' iterations."""
+    obj, pose = _placed("mug:0")
+    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.01, 0.05, 0.0, 0.0), 3)
+    points, normals = _world_surface(obj, pose, 2000, seed=3)
+    results = {}
+    for polish in (0, 60):
+        config = ReconConfig.from_yaml()
+        config = dataclasses.replace(config, num_threads=1, placement=dataclasses.replace(
+            config.placement, mode="estimate", yaw_hypotheses=2, scale_hypotheses=(1.0,),
+            search_iterations=60, polish_iterations=polish))
+        recon = Reconstructor(config)
+        recon.set_object(told, told_scale)
+        recon.add_patch(0, points, normals)
+        results[polish] = recon.fit().result
+    assert results[60].iterations == results[0].iterations + 60, (
+        f"iterations {results[60].iterations}, expected {results[0].iterations} + 60")
+    assert results[60].loss < results[0].loss, (
+        f"polished loss {results[60].loss:.6f} not below the search's {results[0].loss:.6f}")
 
 
 def test_known_placement_ignores_the_hypotheses() -> None:

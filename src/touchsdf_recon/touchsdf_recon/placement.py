@@ -53,8 +53,17 @@ class PlacementConfig:
     # 0.2 m), scored by forward passes; 1: all at the told centre (no registration)
     offset_steps: int = 5
     offset_range: float = 0.1
+    # a search fits only the fresh hypotheses whose placed start (code and offset above)
+    # has the lowest forward loss, this many of them (0: all yaw x size starts), or this many
+    # of each yaw (fresh_keep_per_yaw: every yaw keeps its best sizes)
+    fresh_keep: int = 0
+    fresh_keep_per_yaw: bool = False
     search_iterations: int = 300  # iterations of a search (all rungs of the halving)
     refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
+    # after a search, its survivors are refined this many iterations more in the same fit (as
+    # the next fit would, warm): the halving's last rung gives them only its share (0: off;
+    # results.md, "Placement from touch", measures 0 / 120 / 300)
+    polish_iterations: int = 120
     # a search's first iterations move only the placement of the fresh hypotheses, their codes
     # held (a rigid registration of each start's shape), then codes and placement together;
     # 0: off (60 measured worse on real objects: results.md, "Placement from touch")
@@ -90,11 +99,15 @@ class PlacementConfig:
             raise ValueError("code_points must be >= 16")
         if self.offset_steps < 1 or not 0 <= self.offset_range <= self.max_translation:
             raise ValueError("offset_steps must be >= 1 and offset_range in [0, max_translation]")
+        if self.fresh_keep < 0:
+            raise ValueError("fresh_keep must be >= 0 (0: fit every fresh hypothesis)")
         if self.yaw_hypotheses < 1 or self.survivors < 1 or self.register_iterations < 0:
             raise ValueError("yaw_hypotheses and survivors must be >= 1, register_iterations "
                              ">= 0")
         if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
             raise ValueError("search_iterations, refine_iterations and window must be >= 1")
+        if self.polish_iterations < 0:
+            raise ValueError("polish_iterations must be >= 0 (0: off)")
         if not self.scale_hypotheses or not all(
                 1 / self.max_scale_change <= x <= self.max_scale_change
                 for x in self.scale_hypotheses):
@@ -273,8 +286,32 @@ def registered_offsets(decoder: torch.nn.Module, samples: StartSamples,
         candidates += [dataclasses.replace(base, delta=base.delta + g) for g in grid]
     latents = torch.stack([c.latent.float() for c in candidates])
     losses = samples.losses(decoder, candidates, latents, fit_config).view(len(moved), len(grid))
-    return [dataclasses.replace(m, delta=m.delta + grid[int(row.argmin())])
+    return [dataclasses.replace(m, delta=m.delta + grid[int(row.argmin())],
+                                loss=float(row.min()))
             for m, row in zip(moved, losses, strict=True)]
+
+
+def best_starts(decoder: torch.nn.Module, samples: StartSamples, hypotheses: list[Hypothesis],
+                keep: int, fit_config: FitConfig, per_yaw: bool = False) -> list[Hypothesis]:
+    """The ``keep`` hypotheses (of each yaw, ``per_yaw``) whose start explains ``samples``
+    best (forward loss; a hypothesis already scored, by registered_offsets, keeps its score),
+    in their given order: a fit costs about linearly in its hypotheses, a forward score almost
+    nothing."""
+    if keep <= 0 or keep >= len(hypotheses):
+        return list(hypotheses)
+    unscored = [i for i, h in enumerate(hypotheses) if not math.isfinite(h.loss)]
+    scores = np.array([h.loss for h in hypotheses], dtype=np.float64)
+    if unscored:
+        latents = torch.stack([hypotheses[i].latent.float() for i in unscored])
+        scores[unscored] = samples.losses(decoder, [hypotheses[i] for i in unscored], latents,
+                                          fit_config).numpy()
+    groups = ({} if per_yaw else {None: list(range(len(hypotheses)))})
+    if per_yaw:
+        for i, h in enumerate(hypotheses):
+            groups.setdefault(round(h.yaw, 9), []).append(i)
+    chosen = sorted(i for members in groups.values()
+                    for i in np.asarray(members)[np.argsort(scores[members], kind="stable")][:keep])
+    return [hypotheses[i] for i in chosen]
 
 
 def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,

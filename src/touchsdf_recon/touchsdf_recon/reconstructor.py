@@ -38,6 +38,7 @@ from touchsdf_recon.placement import (
     Hypothesis,
     PlacementFit,
     StartSamples,
+    best_starts,
     fit_placement,
     fresh_hypotheses,
     fresh_yaws,
@@ -356,11 +357,20 @@ class Reconstructor:
             if cfg.offset_steps > 1:  # 1: every fresh start at the told centre, as before
                 fresh = registered_offsets(self.decoder, samples, fresh, self.table_level(),
                                            cfg, self.fit_config)
+            fresh = best_starts(self.decoder, samples, fresh, cfg.fresh_keep, self.fit_config,
+                                cfg.fresh_keep_per_yaw)
             starts += fresh
             self.searched_at = n
         contact = self.contact_points() if cfg.on_table and cfg.contact_weight > 0 else None
         pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
                              self.fit_config, lower_bound=bound, contact_points=contact)
+        if pfit.searched and cfg.polish_iterations > 0:  # the survivors, warm, a while longer
+            polished = fit_placement(self.decoder, points, sdf, self.up_normalised(),
+                                     pfit.hypotheses, cfg, self.fit_config,
+                                     iterations=cfg.polish_iterations, lower_bound=bound,
+                                     contact_points=contact)
+            pfit = dataclasses.replace(polished, iterations=pfit.iterations + polished.iterations,
+                                       time_s=pfit.time_s + polished.time_s, searched=True)
         self.hypotheses, self.last_placement_fit = pfit.hypotheses, pfit
         best = pfit.best
         self.latent = best.latent
