@@ -10,9 +10,9 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
     python tools/placement_search_dev.py fit known --seed 1 --placement '{"mode": "known"}'
     python tools/placement_search_dev.py fit shipped --seed 1
     python tools/placement_search_dev.py fit mean_code --seed 1 \\
-        --placement '{"code_starts": "mean", "offset_steps": 1}'
+        --placement '{"code_starts": "mean", "offset_steps": 1, "polish_iterations": 0}'
     python tools/placement_search_dev.py fit truth --seed 0 --from-truth \\
-        --placement '{"yaw_known": true, "scale_hypotheses": [1.0]}'
+        --placement '{"yaw_known": true, "scale_hypotheses": [1.0], "polish_iterations": 0}'
     python tools/placement_search_dev.py compare mean_code shipped     # over every draw fitted
 
 Files go to runs/placement_search_dev/ (gitignored). Seed 0's known-placement reference is
