@@ -87,12 +87,12 @@ timed placement_estimate_2cm20any_mean_code evaluate $PLACED --placement estimat
   --output runs/placement/est_2cm20any_mean_code
 keep runs/placement/est_2cm20any_mean_code/results.csv \
   docs/results/placement_estimate_2cm20any_mean_code.csv
-timed placement_estimate_2cm20any_no_polish evaluate $PLACED --placement estimate \
+timed placement_estimate_2cm20any_polish evaluate $PLACED --placement estimate \
   --placement-error 0.02,0.2,any,0 \
-  --recon-config src/touchsdf_recon/config/ablations/recon_placement_no_polish.yaml \
-  --output runs/placement/est_2cm20any_no_polish
-keep runs/placement/est_2cm20any_no_polish/results.csv \
-  docs/results/placement_estimate_2cm20any_no_polish.csv
+  --recon-config src/touchsdf_recon/config/ablations/recon_placement_polish.yaml \
+  --output runs/placement/est_2cm20any_polish
+keep runs/placement/est_2cm20any_polish/results.csv \
+  docs/results/placement_estimate_2cm20any_polish.csv
 timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
   --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
 keep runs/placement/est_2cm20any_tilt10/results.csv \

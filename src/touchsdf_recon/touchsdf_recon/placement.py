@@ -12,7 +12,7 @@ placed first by forward passes alone (the training code that best explains the s
 yaw; standing on the table at its size, at the best offset of a grid along it), and keeps the
 best by successive halving: all hypotheses run side by side in one batched decoder
 pass, and at each rung (Adam restarted) the worse half by windowed loss on the same point
-subsets is dropped; the survivors are then refined a while longer (the polish).
+subsets is dropped (optionally, the survivors are then refined a while longer: the polish).
 Survivors of one fit are warm starts of the next, beside fresh hypotheses when a new search is
 due (the touch count has doubled since the last), so a warm start that went wrong early does
 not stay wrong. All in the prior's normalised frame (units: normalised, radians); rclpy-free.
@@ -61,9 +61,10 @@ class PlacementConfig:
     search_iterations: int = 300  # iterations of a search (all rungs of the halving)
     refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
     # after a search, its survivors are refined this many iterations more in the same fit (as
-    # the next fit would, warm): the halving's last rung gives them only its share (0: off;
-    # results.md, "Placement from touch", measures 0 / 120 / 300)
-    polish_iterations: int = 120
+    # the next fit would, warm): the halving's last rung gives them only its share. 0: off, as
+    # shipped: 120 helped one cold fit (three draws) but kept the live graph's chain in a wrong
+    # placement found at 1 touch (results.md, "Placement from touch")
+    polish_iterations: int = 0
     # a search's first iterations move only the placement of the fresh hypotheses, their codes
     # held (a rigid registration of each start's shape), then codes and placement together;
     # 0: off (60 measured worse on real objects: results.md, "Placement from touch")
