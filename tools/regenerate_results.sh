@@ -81,18 +81,16 @@ keep runs/placement/est_1cm10/results.csv docs/results/placement_estimate_1cm10.
 timed placement_estimate_2cm20any evaluate $PLACED --placement estimate \
   --placement-error 0.02,0.2,any,0 --output runs/placement/est_2cm20any
 keep runs/placement/est_2cm20any/results.csv docs/results/placement_estimate_2cm20any.csv
-timed placement_estimate_2cm20any_mean_code evaluate $PLACED --placement estimate \
-  --placement-error 0.02,0.2,any,0 \
-  --recon-config src/touchsdf_recon/config/ablations/recon_placement_mean_code.yaml \
-  --output runs/placement/est_2cm20any_mean_code
-keep runs/placement/est_2cm20any_mean_code/results.csv \
-  docs/results/placement_estimate_2cm20any_mean_code.csv
-timed placement_estimate_2cm20any_polish evaluate $PLACED --placement estimate \
-  --placement-error 0.02,0.2,any,0 \
-  --recon-config src/touchsdf_recon/config/ablations/recon_placement_polish.yaml \
-  --output runs/placement/est_2cm20any_polish
-keep runs/placement/est_2cm20any_polish/results.csv \
-  docs/results/placement_estimate_2cm20any_polish.csv
+# the 2 cm / 20 % / any-yaw estimate under a placement ablation (ablations/recon_placement_NAME.yaml)
+placement_ablation() {
+  timed "placement_estimate_2cm20any_$1" evaluate $PLACED --placement estimate \
+    --placement-error 0.02,0.2,any,0 \
+    --recon-config "src/touchsdf_recon/config/ablations/recon_placement_$1.yaml" \
+    --output "runs/placement/est_2cm20any_$1"
+  keep "runs/placement/est_2cm20any_$1/results.csv" "docs/results/placement_estimate_2cm20any_$1.csv"
+}
+placement_ablation mean_code  # the search before matched codes and offsets
+placement_ablation polish     # with the survivors' polish (not shipped)
 timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
   --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
 keep runs/placement/est_2cm20any_tilt10/results.csv \

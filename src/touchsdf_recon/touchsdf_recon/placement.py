@@ -306,13 +306,14 @@ def best_starts(decoder: torch.nn.Module, samples: StartSamples, hypotheses: lis
         latents = torch.stack([hypotheses[i].latent.float() for i in unscored])
         scores[unscored] = samples.losses(decoder, [hypotheses[i] for i in unscored], latents,
                                           fit_config).numpy()
-    groups = ({} if per_yaw else {None: list(range(len(hypotheses)))})
-    if per_yaw:
-        for i, h in enumerate(hypotheses):
-            groups.setdefault(round(h.yaw, 9), []).append(i)
-    chosen = sorted(i for members in groups.values()
-                    for i in np.asarray(members)[np.argsort(scores[members], kind="stable")][:keep])
-    return [hypotheses[i] for i in chosen]
+    taken: dict[float | None, int] = {}  # kept so far per group (one group unless per_yaw)
+    chosen = []
+    for i in np.argsort(scores, kind="stable").tolist():
+        group = round(hypotheses[i].yaw, 9) if per_yaw else None
+        if taken.get(group, 0) < keep:
+            taken[group] = taken.get(group, 0) + 1
+            chosen.append(i)
+    return [hypotheses[i] for i in sorted(chosen)]
 
 
 def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
