@@ -166,7 +166,7 @@ def bench_placement(args, obj, touches) -> None:
     for mode in ("known", "estimate"):
         recon = Reconstructor(replace(base, placement=replace(base.placement, mode=mode)))
         told = (pose, scale) if mode == "known" else told_placement(pose, scale, error,
-                                                                    args.seed)
+                                                                    args.seed, obj.object_id)
         recon.set_object(*told)
         for i, (p, d) in enumerate(touches):
             world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]

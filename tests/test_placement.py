@@ -65,7 +65,7 @@ def test_placement_error_parses_and_refuses_nonsense() -> None:
 def test_told_placement_has_the_drawn_error_and_keeps_the_object_on_the_table() -> None:
     obj, pose = _placed("mug:1003")
     error = PlacementError(0.02, 0.2, 30.0, 0.0)
-    told, told_scale = told_placement(pose, SCALE_M, error, seed=3)
+    told, told_scale = told_placement(pose, SCALE_M, error, 3, "mug:1003")
     off = placement_error_of(told, told_scale, pose, SCALE_M)
     assert abs(off["placement_scale_error_pct"]) == pytest.approx(20.0)
     assert off["placement_yaw_error_deg"] == pytest.approx(30.0, abs=1e-6)
@@ -75,10 +75,23 @@ def test_told_placement_has_the_drawn_error_and_keeps_the_object_on_the_table() 
     # the object's bottom at the told size and centre height stays on the table (z = 0)
     told_bottom = (told_scale * obj.vertices @ told[:3, :3].T + told[:3, 3])[:, 2].min()
     assert abs(told_bottom) < 1e-9, f"told placement floats or sinks: bottom at {told_bottom} m"
-    same, same_scale = told_placement(pose, SCALE_M, PlacementError(), seed=3)
+    same, same_scale = told_placement(pose, SCALE_M, PlacementError(), 3, "mug:1003")
     assert np.array_equal(same, pose) and same_scale == SCALE_M
-    again = told_placement(pose, SCALE_M, error, seed=3)
+    again = told_placement(pose, SCALE_M, error, 3, "mug:1003")
     assert np.array_equal(again[0], told), "the same seed must tell the same placement"
+
+
+def test_objects_evaluated_with_one_seed_are_told_different_errors() -> None:
+    """The draw depends on the object too: one seed over many objects must not tell every
+    object the same yaw, direction and sign of the size error (a table of one draw)."""
+    _, pose = _placed("mug:1003")
+    error = PlacementError(0.02, 0.2, None, 0.0)
+    drawn = [placement_error_of(*told_placement(pose, SCALE_M, error, 0, f"mug:{i}"), pose,
+                                SCALE_M) for i in range(1000, 1012)]
+    yaws = {round(d["placement_yaw_error_deg"], 3) for d in drawn}
+    signs = {np.sign(d["placement_scale_error_pct"]) for d in drawn}
+    assert len(yaws) == len(drawn), f"12 objects, one seed: only {len(yaws)} distinct told yaws"
+    assert signs == {-1.0, 1.0}, f"12 objects, one seed: size error signs {signs}, want both"
 
 
 def test_yaw_spread_counts_only_hypotheses_nearly_as_good_as_the_best() -> None:
@@ -132,7 +145,8 @@ def test_a_wrong_yaw_size_and_position_are_found_from_touches_of_a_known_shape(
     degrees: the search finds the handle's side, the size and the centre."""
     recon = estimating_recon
     obj, pose = _placed("mug:0")
-    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.02, 0.1, 90.0, 0.0), 1)
+    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.02, 0.1, 90.0, 0.0), 1,
+                                       "mug:0")
     before = placement_error_of(told, told_scale, pose, SCALE_M)
     assert before["placement_yaw_error_deg"] == pytest.approx(90.0)
     recon.set_object(told, told_scale)
@@ -256,7 +270,8 @@ def test_a_polished_search_ends_lower_and_counts_its_iterations() -> None:
     after it ends at a lower loss than without (the polish starts where the search ended: the
     same seed, the same starts), and the fit reports both phases' iterations."""
     obj, pose = _placed("mug:0")
-    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.01, 0.05, 0.0, 0.0), 3)
+    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.01, 0.05, 0.0, 0.0), 3,
+                                       "mug:0")
     points, normals = _world_surface(obj, pose, 2000, seed=3)
     results = {}
     for polish in (0, 60):

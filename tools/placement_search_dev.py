@@ -63,7 +63,7 @@ def _collect_one(job: tuple[str, str, int]) -> str:
                                segmentation=SegmentationConfig(enabled=True))
     truth_pose, truth_scale = session.placement.pose, session.placement.scale
     told_pose, told_scale = told_placement(truth_pose, truth_scale, PlacementError.parse(error),
-                                           seed, 0.0)
+                                           seed, session.placement.object_id, 0.0)
     patches, attempts = [], 0
     while len(patches) < 20 and attempts < 200:  # evaluate's loop, random touches
         attempts += 1
@@ -85,18 +85,22 @@ def _collect_one(job: tuple[str, str, int]) -> str:
     return f"{spec}: {len(patches)} touches"
 
 
-def _fit_one(job: tuple[Path, dict, bool]) -> dict:
+def _fit_one(job: tuple[Path, dict, bool, str, int]) -> dict:
     import torch
 
     torch.set_num_threads(1)
     from touchsdf_recon.meshing import normalised_vertices
     from touchsdf_recon.metrics import mesh_metrics
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
-    from touchsdf_sim.placement_prior import placement_error_of
+    from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 
-    path, placement, from_truth = job
+    path, placement, from_truth, error, seed = job
     with open(path, "rb") as fh:
         d = pickle.load(fh)
+    # drawn again rather than read from the file: touches collected before the told error
+    # depended on the object stay usable (the touches do not depend on it)
+    d["told_pose"], d["told_scale"] = told_placement(
+        d["truth_pose"], d["truth_scale"], PlacementError.parse(error), seed, d["spec"], 0.0)
     config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
     values = {"mode": "estimate", **{k: tuple(v) if isinstance(v, list) else v
                                      for k, v in placement.items()}}
@@ -186,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
             raise FileNotFoundError(f"no touches for {missing[0]} (run collect --seed "
                                     f"{args.seed} --error {args.error})")
         with ProcessPoolExecutor(args.workers) as pool:
-            rows = list(pool.map(_fit_one, [(p, placement, args.from_truth) for p in paths]))
+            rows = list(pool.map(_fit_one, [(p, placement, args.from_truth, args.error,
+                                             args.seed) for p in paths]))
         OUT.mkdir(parents=True, exist_ok=True)
         (OUT / f"{args.tag}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
         for r in rows:

@@ -134,6 +134,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     truth_pose, truth_scale = session.placement.pose, session.placement.scale
     placement_error = placement_error or PlacementError()
     told_pose, told_scale = told_placement(truth_pose, truth_scale, placement_error, seed,
+                                           session.placement.object_id,
                                            recon_config.support.table_z_m)
     recon.set_object(told_pose, told_scale)
 

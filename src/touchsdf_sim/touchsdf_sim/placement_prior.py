@@ -11,6 +11,7 @@ the table, guessed the object's size and pointed at where it stands.
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,9 +76,12 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def told_placement(pose: np.ndarray, scale: float, error: PlacementError, seed: int,
-                   table_z_m: float = 0.0) -> tuple[np.ndarray, float]:
-    """A wrong placement (4x4 pose, scale m) drawn from ``seed``: what recon is told.
+                   object_id: str, table_z_m: float = 0.0) -> tuple[np.ndarray, float]:
+    """A wrong placement (4x4 pose, scale m) drawn from ``seed`` and ``object_id``: what recon
+    is told.
 
+    The draw depends on the object as well as the seed, so an evaluation over many objects with
+    one seed meets many errors (signs, yaws, directions), not the same one on every object.
     Yaw and tilt turn the told frame about its centre (yaw about the world vertical); the
     horizontal offset moves it along the table; the told centre height keeps the object's
     bottom on the table at the told size. Zero error returns the truth unchanged.
@@ -85,7 +89,7 @@ def told_placement(pose: np.ndarray, scale: float, error: PlacementError, seed: 
     pose = np.asarray(pose, dtype=np.float64)
     if error.is_zero:
         return pose.copy(), float(scale)
-    rng = np.random.default_rng([seed, 0x9A7E])
+    rng = np.random.default_rng([seed, 0x9A7E, zlib.crc32(object_id.encode())])
     sign = 1.0 if rng.random() < 0.5 else -1.0
     told_scale = float(scale) * (1.0 + sign * error.scale_frac)
     yaw = (rng.uniform(0.0, 2 * math.pi) if error.yaw_deg is None

@@ -200,7 +200,8 @@ class SimNode(Node):
         pose, scale, uri = placement.pose, float(placement.scale), placement.mesh_path.as_uri()
         if self.placement_mode == "estimate":
             pose, scale = told_placement(pose, scale, self.placement_error,
-                                         self.get_parameter("seed").value, TABLE_Z_M)
+                                         self.get_parameter("seed").value, placement.object_id,
+                                         TABLE_Z_M)
             uri = ""
             if self.get_parameter("truth_file").value:
                 write_truth(Path(self.get_parameter("truth_file").value), placement)
