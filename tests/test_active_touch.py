@@ -16,6 +16,8 @@ import pytest
 import torch
 from touchsdf_recon.active_touch import (
     ActiveTouchConfig,
+    code_posterior,
+    free_space_proposals,
     patch_discs,
     posterior_covariance,
     prior_precision,
@@ -121,6 +123,35 @@ def test_edges_are_not_suggested() -> None:
     assert len(ranked.points) == len(points)
 
 
+def test_free_space_candidates_lie_where_an_unobserved_part_may_be() -> None:
+    """Free space in front of the one bump nothing observed may hold surface (its SDF is
+    uncertain there); in front of observed bumps it may not. The best free-space touches face
+    that bump, and they rank with surface candidates by the same information."""
+    decoder, z = BumpySphere(), torch.zeros(6)
+    prec = torch.eye(6, dtype=torch.float64) / 0.05**2
+    config = ActiveTouchConfig(proposal_points=20000, patch_radius_m=0.01, noise_std_m=0.001,
+                               max_patch_deviation_m=0.02, free_space_z=2.0)
+    seen = np.concatenate([_on_sphere(DIRECTIONS[k], 40, 0.15, k) for k in (0, 1, 2, 3, 4)])
+    sigma = code_posterior(decoder, z, prec, seen, config, scale_m=0.2)
+    points, normals, levels = free_space_proposals(decoder, z, sigma, config,
+                                                   np.random.default_rng(0))
+    assert len(points) > 20, "free space in front of the unobserved bump should qualify"
+    radius = np.linalg.norm(points, axis=1)
+    np.testing.assert_allclose(levels, radius - 0.5, atol=1e-5)
+    assert (levels > config.on_surface).all() and (levels < config.near_surface).all()
+    np.testing.assert_allclose(normals, points / radius[:, None], atol=1e-3)
+    facing = points / radius[:, None] @ DIRECTIONS[5]
+    assert np.mean(facing > 0.7) > 0.8, (
+        f"free-space candidates should face -z, the unobserved bump: {np.mean(facing > 0.7):.2f}")
+    far = levels > 0.03  # well in front of the surface: only where the bump may grow
+    assert far.any() and (facing[far] > 0.7).all()
+    ranked = rank_touches(decoder, z, prec, seen, points, normals, config, 0.2, levels=levels,
+                          sigma=sigma)
+    assert len(ranked.points) == len(points), "a sphere's level sets are flat enough here"
+    np.testing.assert_allclose(ranked.levels, np.linalg.norm(ranked.points, axis=1) - 0.5,
+                               atol=1e-5)
+
+
 def test_patch_discs_lie_in_the_tangent_plane() -> None:
     points = np.array([[0.0, 0.0, 0.5], [0.3, 0.4, 0.0]])
     normals = np.array([[0.0, 0.0, 1.0], [0.6, 0.8, 0.0]])
@@ -139,7 +170,8 @@ def test_spread_out_keeps_suggestions_apart() -> None:
 
 def test_config_refuses_nonsense() -> None:
     for bad in ({"candidates": 0}, {"patch_points": 1}, {"noise_std_m": 0.0},
-                {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0}):
+                {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0},
+                {"free_space_candidates": -1}, {"free_space_z": 0.0}):
         with pytest.raises(ValueError):
             ActiveTouchConfig(**bad)
 

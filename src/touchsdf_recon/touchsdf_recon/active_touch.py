@@ -59,6 +59,13 @@ class ActiveTouchConfig:
     min_height_m: float = 0.02  # above the table (metres): the sensor radius, lower side
     # touches would put the sensor into the table
     min_normal_z: float = -0.2  # outward normal's world z at least this (no touch from below)
+    # Candidates in free space as well (free_space_proposals): points outside the predicted
+    # shape where the surface may be all the same (its SDF within free_space_z posterior stds
+    # of zero: a handle the fit has not found), this many per decision beside the surface ones
+    # (0: surface candidates only). The press aims at the point and goes on to the predicted
+    # surface behind it if nothing is there.
+    free_space_candidates: int = 0
+    free_space_z: float = 2.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -76,6 +83,9 @@ class ActiveTouchConfig:
             raise ValueError("active_touch.prior_shrinkage must be in [0, 1]")
         if not -1 <= self.min_normal_z <= 1:
             raise ValueError("active_touch.min_normal_z must be in [-1, 1]")
+        if self.free_space_candidates < 0 or not self.free_space_z > 0:
+            raise ValueError("active_touch.free_space_candidates must be >= 0 and "
+                             "free_space_z > 0")
         if self.projection_steps < 0 or self.min_separation_m < 0:
             raise ValueError("active_touch.projection_steps and min_separation_m "
                              "must be >= 0")
@@ -89,6 +99,8 @@ class TouchCandidates:
     normals: np.ndarray  # (C, 3) outward unit normals (approach along -normal)
     scores: np.ndarray  # (C,) expected information of the touch, nats
     surface_std: np.ndarray  # (C,) std of the surface position along the normal (normalised)
+    levels: np.ndarray | None = None  # (C,) predicted SDF at the point: 0 on the surface, > 0
+    # for a free-space candidate (how far in front of the predicted surface it lies)
 
 
 def prior_precision(latents: torch.Tensor, shrinkage: float) -> torch.Tensor:
@@ -178,39 +190,77 @@ def patch_discs(points: np.ndarray, normals: np.ndarray, radius: float, count: i
     return np.concatenate([points[:, None], points[:, None] + ring], axis=1)
 
 
+def code_posterior(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: torch.Tensor,
+                   data_points: np.ndarray, config: ActiveTouchConfig, scale_m: float
+                   ) -> torch.Tensor:
+    """Laplace posterior covariance of the code given the observed surface ``data_points``."""
+    _, J_data, _ = sdf_jacobians(decoder, latent, data_points)
+    return posterior_covariance(prior_prec, J_data, config.noise_std_m / scale_m)
+
+
 def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: torch.Tensor,
                  data_points: np.ndarray, points: np.ndarray, normals: np.ndarray,
-                 config: ActiveTouchConfig, scale_m: float) -> TouchCandidates:
-    """Score candidate surface points by the expected information of touching there.
+                 config: ActiveTouchConfig, scale_m: float, levels: np.ndarray | None = None,
+                 sigma: torch.Tensor | None = None) -> TouchCandidates:
+    """Score candidate points by the expected information of touching there.
 
     ``data_points`` (N, 3): surface samples already observed (the fit's); ``points``/``normals``:
     the candidates, already filtered for reachability; ``scale_m``: metres per normalised unit
-    (for the ``_m`` settings). A candidate where the predicted surface curves away from the
-    tangent disc of the patch by more than ``max_patch_deviation_m`` is dropped: a rim or an
-    edge gives a grazing contact, not a patch. Returns the rest best first."""
+    (for the ``_m`` settings); ``levels``: the predicted SDF at each candidate (None: all on the
+    surface; free-space candidates lie in front of it); ``sigma``: the code posterior if
+    already computed (code_posterior). A candidate where the predicted level set curves away
+    from the tangent disc of the patch by more than ``max_patch_deviation_m`` is dropped: a rim
+    or an edge gives a grazing contact, not a patch. Returns the rest best first."""
     noise = config.noise_std_m / scale_m
-    _, J_data, _ = sdf_jacobians(decoder, latent, data_points)
-    sigma = posterior_covariance(prior_prec, J_data, noise)
+    if sigma is None:
+        sigma = code_posterior(decoder, latent, prior_prec, data_points, config, scale_m)
     if not len(points):
         empty = np.zeros(0)
-        return TouchCandidates(np.zeros((0, 3)), np.zeros((0, 3)), empty, empty)
+        return TouchCandidates(np.zeros((0, 3)), np.zeros((0, 3)), empty, empty, empty)
+    levels = np.zeros(len(points)) if levels is None else np.asarray(levels, np.float64)
     m = config.patch_points
     discs = patch_discs(points, normals, config.patch_radius_m / scale_m, m)
     sdf, J, gx = sdf_jacobians(decoder, latent, discs.reshape(-1, 3))
-    flat = np.abs(sdf.reshape(len(points), m)).max(axis=1) <= \
+    flat = np.abs(sdf.reshape(len(points), m) - levels[:, None]).max(axis=1) <= \
         config.max_patch_deviation_m / scale_m
     # surface displacement per unit code change: the SDF's change over its spatial slope
     G = torch.as_tensor(J / np.maximum(np.linalg.norm(gx, axis=1), 1e-6)[:, None],
                         dtype=torch.float64).reshape(len(points), m, -1)
     G = G[torch.as_tensor(flat)]
-    points, normals = points[flat], normals[flat]
+    points, normals, levels = points[flat], normals[flat], levels[flat]
     variance = ((G[:, 0] @ sigma) * G[:, 0]).sum(dim=1).clamp_min(0.0).numpy()
     gram = G @ sigma @ G.transpose(1, 2) / noise**2
     eye = torch.eye(m, dtype=torch.float64)
     scores = 0.5 * torch.linalg.slogdet(eye + gram)[1].numpy()
     order = np.argsort(-scores, kind="stable")
     return TouchCandidates(points[order], normals[order], scores[order],
-                           np.sqrt(variance[order]))
+                           np.sqrt(variance[order]), levels[order])
+
+
+def free_space_proposals(decoder: torch.nn.Module, latent: torch.Tensor, sigma: torch.Tensor,
+                         config: ActiveTouchConfig, rng: np.random.Generator
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points outside the predicted shape where the surface may be all the same: (points,
+    outward directions, predicted SDF), normalised frame.
+
+    Surface candidates cannot propose a part the fit has not found (a handle: the predicted
+    surface has no points there, and the wall behind it is certain). Under the posterior
+    ``sigma`` the SDF at x has std sqrt(J Sigma J^T); a point with 0 < sdf < near_surface
+    whose SDF is within ``free_space_z`` of those stds of zero is a candidate, approached
+    along the SDF gradient (from where the handle would be seen first)."""
+    pts = rng.uniform(-1.0, 1.0, size=(config.proposal_points, 3)).astype(np.float32)
+    with torch.no_grad():
+        sdf = decoder(torch.as_tensor(pts), latent.detach().float()).numpy()
+    pts = pts[(sdf > config.on_surface) & (sdf < config.near_surface)]
+    if not len(pts):
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    sdf, J, gx = sdf_jacobians(decoder, latent, pts)
+    Jt = torch.as_tensor(J, dtype=torch.float64)
+    std = ((Jt @ sigma) * Jt).sum(dim=1).clamp_min(0.0).sqrt().numpy()
+    norm = np.linalg.norm(gx, axis=1)
+    keep = (sdf < config.free_space_z * std) & (norm > 1e-6)
+    return (pts[keep].astype(np.float64), (gx[keep] / norm[keep, None]).astype(np.float64),
+            sdf[keep].astype(np.float64))
 
 
 def spread_out(points: np.ndarray, count: int, spacing: float) -> np.ndarray:
@@ -228,14 +278,17 @@ def spread_out(points: np.ndarray, count: int, spacing: float) -> np.ndarray:
 
 def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray,
                  normals: np.ndarray, config: ActiveTouchConfig, scale_m: float,
-                 clamp: float = 0.1, sensor: TacTipGeometry | None = None) -> np.ndarray:
+                 clamp: float = 0.1, sensor: TacTipGeometry | None = None,
+                 held_up: bool = True) -> np.ndarray:
     """Mask of candidates the sensor can press along their normal on the predicted shape: its
     centre, from contact (the skin radius out) to the body length behind (``sensor``: the
     shared TacTip geometry by default), stays
     ``approach_clearance`` x its radius from the predicted surface (else the body enters the
     object: inside a mug, under a handle), and the surface holds up the whole patch (points
     1 mm under its disc are inside; on a rim they are not, and the contact grazes). ``clamp``:
-    the decoder's SDF clamp (the fit recipe's), beyond which its SDF says only "far"."""
+    the decoder's SDF clamp (the fit recipe's), beyond which its SDF says only "far".
+    ``held_up`` False: free-space candidates (free_space_proposals), where the predicted shape
+    has no surface to hold the patch by definition; only the approach is checked."""
     if not len(points):
         return np.zeros(0, bool)
     sensor = sensor or TacTipGeometry.from_yaml()
@@ -251,7 +304,7 @@ def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndar
     below = sdf[axis.shape[0] * axis.shape[1]:].reshape(under.shape[:2])
     beyond = np.abs(axis).max(axis=2) > 1.0  # outside the box nothing is predicted
     clear = (on_axis >= config.approach_clearance * min(radius, clamp)) | beyond
-    return clear.all(axis=1) & (below < 0).all(axis=1)
+    return clear.all(axis=1) & ((below < 0).all(axis=1) if held_up else True)
 
 
 def far_from(points: np.ndarray, touched: np.ndarray, distance: float) -> np.ndarray:

@@ -16,7 +16,9 @@ import numpy as np
 from touchsdf_recon.active_touch import (
     TouchCandidates,
     approachable,
+    code_posterior,
     far_from,
+    free_space_proposals,
     rank_touches,
     spread_out,
     surface_proposals,
@@ -59,27 +61,47 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
     observed = touched[rng.choice(len(touched), min(cfg.data_points, len(touched)),
                                   replace=False)]
     observed = observed @ told_to_object[:3, :3].T + told_to_object[:3, 3]
+    sigma = code_posterior(recon.decoder, recon.latent, recon.prior_precision(), observed, cfg,
+                           scale)
+    touched_w = recon.to_world_told(touched)
+
+    def reachable(points: np.ndarray, normals: np.ndarray, wanted: int, held_up: bool
+                  ) -> np.ndarray:
+        """Up to ``wanted`` of the candidates: above the table, not from below, away from the
+        touches, and a press fits the predicted shape."""
+        points_w = transform_vertices(points, pose, scale)
+        keep = ((points_w[:, 2] - recon.config.support.table_z_m >= cfg.min_height_m)
+                & ((normals @ pose[:3, :3].T)[:, 2] >= cfg.min_normal_z))
+        keep = np.flatnonzero(keep & far_from(points_w, touched_w, cfg.min_separation_m))
+        if len(keep) > 2 * wanted:
+            keep = np.sort(rng.choice(keep, 2 * wanted, replace=False))
+        keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
+                                 scale, recon.fit_config.clamp, recon.sensor, held_up)]
+        if len(keep) > wanted:
+            keep = np.sort(rng.choice(keep, wanted, replace=False))
+        return keep
+
     points, normals = surface_proposals(recon.decoder, recon.latent, cfg, rng)
-    points_w = transform_vertices(points, pose, scale)
-    normals_w = normals @ pose[:3, :3].T
-    keep = ((points_w[:, 2] - recon.config.support.table_z_m >= cfg.min_height_m)
-            & (normals_w[:, 2] >= cfg.min_normal_z)
-            & far_from(points_w, recon.to_world_told(touched), cfg.min_separation_m))
-    keep = np.flatnonzero(keep)
-    if len(keep) > 2 * cfg.candidates:
-        keep = np.sort(rng.choice(keep, 2 * cfg.candidates, replace=False))
-    keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
-                             scale, recon.fit_config.clamp, recon.sensor)]
-    if len(keep) > cfg.candidates:
-        keep = np.sort(rng.choice(keep, cfg.candidates, replace=False))
+    keep = reachable(points, normals, cfg.candidates, True)
+    points, normals, levels = points[keep], normals[keep], np.zeros(len(keep))
+    if cfg.free_space_candidates:
+        free, free_normals, free_levels = free_space_proposals(recon.decoder, recon.latent,
+                                                               sigma, cfg, rng)
+        keep = reachable(free, free_normals, cfg.free_space_candidates, False)
+        points = np.concatenate([points, free[keep]])
+        normals = np.concatenate([normals, free_normals[keep]])
+        levels = np.concatenate([levels, free_levels[keep]])
     ranked: TouchCandidates = rank_touches(
-        recon.decoder, recon.latent, recon.prior_precision(), observed, points[keep],
-        normals[keep], cfg, scale)
+        recon.decoder, recon.latent, recon.prior_precision(), observed, points, normals, cfg,
+        scale, levels=levels, sigma=sigma)
     top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
                      cfg.suggestion_spacing_m)
+    # a free-space target's press must reach the predicted surface behind it (3 std: the sim's
+    # search distance, session.search_distance)
+    surface_std = np.maximum(ranked.surface_std[top], ranked.levels[top] / 2.0)
     return TouchSuggestion(
         points=transform_vertices(ranked.points[top], pose, scale),
         normals=ranked.normals[top] @ pose[:3, :3].T, scores=ranked.scores[top],
-        surface_std_m=ranked.surface_std[top] * scale, num_touches=recon.last_fit.num_touches,
+        surface_std_m=surface_std * scale, num_touches=recon.last_fit.num_touches,
         time_s=time.perf_counter() - started)
 
