@@ -384,10 +384,14 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         return pred.float() / inv_s[:, None]
 
     def objective(p, s, b, params, lat, with_contact=True):
-        err = bounded_clamped_l1(told_sdf(p, params, lat), s, b, clamp, dim=1)
+        with_contact = contact is not None and with_contact
+        # one decoder call for the fit samples and the contact points: each call re-casts the
+        # frozen weights under autocast, which costs a small batch as much as its matmuls
+        pred = told_sdf(torch.cat([p, contact]) if with_contact else p, params, lat)
+        err = bounded_clamped_l1(pred[:, :len(p)], s, b, clamp, dim=1)
         reg = fit_config.reg_weight * lat.float().pow(2).sum(dim=1)
-        if contact is not None and with_contact:
-            lowest = told_sdf(contact, params, lat).min(dim=1).values
+        if with_contact:
+            lowest = pred[:, len(p):].min(dim=1).values
             err = err + config.contact_weight * torch.relu(lowest)
         return err + reg
 
