@@ -111,6 +111,15 @@ for strategy in random active; do
   keep "runs/active/${strategy}_real_test/results.csv" \
     "docs/results/active_${strategy}_real_test.csv"
 done
+# Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
+FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
+timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
+  $FREE_SPACE --output runs/active/free_space_unseen
+keep runs/active/free_space_unseen/results.csv docs/results/active_active_unseen_free_space.csv
+timed active_free_space_real_test evaluate --instances none --real test --strategy active \
+  $ACTIVE $FREE_SPACE --output runs/active/free_space_real_test
+keep runs/active/free_space_real_test/results.csv \
+  docs/results/active_active_real_test_free_space.csv
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes
