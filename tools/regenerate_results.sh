@@ -90,7 +90,7 @@ placement_ablation() {
   keep "runs/placement/est_2cm20any_$1/results.csv" "docs/results/placement_estimate_2cm20any_$1.csv"
 }
 placement_ablation mean_code  # the search before matched codes and offsets
-placement_ablation polish     # with the survivors' polish (not shipped)
+placement_ablation no_polish  # without the survivors' polish (shipped before)
 timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
   --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
 keep runs/placement/est_2cm20any_tilt10/results.csv \

@@ -49,9 +49,8 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   survivors: 2             # hypotheses kept after a fit, warm starts of the next
   search_iterations: 300   # a search (successive halving of the fresh + warm hypotheses);
                            # one runs when the touch count has doubled since the last
-  polish_iterations: 0     # ... then its survivors alone, warm, in the same fit (the halving's
-                           # last rung gives them 60); off: 120 helped one cold fit but held
-                           # the live graph to a wrong placement found at 1 touch (results.md)
+  polish_iterations: 120   # ... then its survivors alone, warm, in the same fit (the halving's
+                           # last rung gives them 60); 0: off (results.md measures both)
   refine_iterations: 120   # a fit of the survivors alone
   points_per_hypothesis: 384  # fit samples per hypothesis per iteration
   max_translation: 0.4     # |offset| per axis from the told centre (normalised; 0.1 = 2 cm at 0.2 m)

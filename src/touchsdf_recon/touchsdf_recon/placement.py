@@ -61,10 +61,9 @@ class PlacementConfig:
     search_iterations: int = 300  # iterations of a search (all rungs of the halving)
     refine_iterations: int = 120  # iterations of a fit without a search (survivors only)
     # after a search, its survivors are refined this many iterations more in the same fit (as
-    # the next fit would, warm): the halving's last rung gives them only its share. 0: off, as
-    # shipped: 120 helped one cold fit (three draws) but kept the live graph's chain in a wrong
-    # placement found at 1 touch (results.md, "Placement from touch")
-    polish_iterations: int = 0
+    # the next fit would, warm): the halving's last rung gives them only its share. 0: off
+    # (better by every measure over three draws with 120: results.md, "Placement from touch")
+    polish_iterations: int = 120
     # a search's first iterations move only the placement of the fresh hypotheses, their codes
     # held (a rigid registration of each start's shape), then codes and placement together;
     # 0: off (60 measured worse on real objects: results.md, "Placement from touch")

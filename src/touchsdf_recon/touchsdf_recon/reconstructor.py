@@ -339,7 +339,7 @@ class Reconstructor:
         training code that best explains the samples turned to it (placement.code_starts),
         each standing on the table at its size and at the best offset of a grid along it
         (placement.offset_steps). Code and offset are scored by forward passes only. After a
-        search its survivors are polished (placement.polish_iterations, off) in the same fit.
+        search its survivors are polished (placement.polish_iterations) in the same fit.
         (training_code_starts and the support prior's mirrored top apply to known placements
         only: the first needs a placement of its own, the second the true box centre.)"""
         cfg = self.config.placement
