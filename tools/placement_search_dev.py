@@ -54,7 +54,6 @@ def _collect_one(job: tuple[str, str, int]) -> str:
     from touchsdf_perception.contact_segmentation import SegmentationConfig
     from touchsdf_perception.predictor import PatchPredictor
     from touchsdf_perception.touch_cnn import shipped_model_dir
-    from touchsdf_sim.placement_prior import PlacementError, told_placement
     from touchsdf_sim.session import SimSession
 
     spec, error, seed = job
@@ -62,8 +61,6 @@ def _collect_one(job: tuple[str, str, int]) -> str:
     predictor = PatchPredictor("cnn", str(shipped_model_dir()),
                                segmentation=SegmentationConfig(enabled=True))
     truth_pose, truth_scale = session.placement.pose, session.placement.scale
-    told_pose, told_scale = told_placement(truth_pose, truth_scale, PlacementError.parse(error),
-                                           seed, session.placement.object_id, 0.0)
     patches, attempts = [], 0
     while len(patches) < 20 and attempts < 200:  # evaluate's loop, random touches
         attempts += 1
@@ -80,7 +77,7 @@ def _collect_one(job: tuple[str, str, int]) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as fh:
         pickle.dump({"spec": spec, "truth_pose": truth_pose, "truth_scale": truth_scale,
-                     "told_pose": told_pose, "told_scale": told_scale, "patches": patches,
+                     "patches": patches,
                      "vertices": truth.vertices, "faces": truth.faces}, fh)
     return f"{spec}: {len(patches)} touches"
 
@@ -97,18 +94,17 @@ def _fit_one(job: tuple[Path, dict, bool, str, int]) -> dict:
     path, placement, from_truth, error, seed = job
     with open(path, "rb") as fh:
         d = pickle.load(fh)
-    # drawn again rather than read from the file: touches collected before the told error
-    # depended on the object stay usable (the touches do not depend on it)
-    d["told_pose"], d["told_scale"] = told_placement(
-        d["truth_pose"], d["truth_scale"], PlacementError.parse(error), seed, d["spec"], 0.0)
     config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
     values = {"mode": "estimate", **{k: tuple(v) if isinstance(v, list) else v
                                      for k, v in placement.items()}}
     config = dataclasses.replace(config, placement=dataclasses.replace(config.placement,
                                                                        **values))
     recon = Reconstructor(config)
+    # the told placement is drawn here, as evaluate draws it (the touches do not depend on it;
+    # files collected before it depended on the object carry an outdated one, ignored)
     told = ((d["truth_pose"], d["truth_scale"]) if from_truth or values["mode"] == "known"
-            else (d["told_pose"], d["told_scale"]))
+            else told_placement(d["truth_pose"], d["truth_scale"], PlacementError.parse(error),
+                                seed, d["spec"], 0.0))
     recon.set_object(*told)
     for touch_id, points, normals, offsets in d["patches"]:
         recon.add_patch(touch_id, points, normals, offsets)

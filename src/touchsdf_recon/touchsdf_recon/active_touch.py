@@ -148,13 +148,19 @@ def posterior_covariance(prior_prec: torch.Tensor, data_jacobian: np.ndarray,
     return torch.cholesky_inverse(torch.linalg.cholesky(precision))
 
 
+def _box_points(decoder: torch.nn.Module, latent: torch.Tensor, config: ActiveTouchConfig,
+                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``proposal_points`` uniform points in the box and the predicted SDF there (forward only)."""
+    pts = rng.uniform(-1.0, 1.0, size=(config.proposal_points, 3)).astype(np.float32)
+    with torch.no_grad():
+        return pts, decoder(torch.as_tensor(pts), latent.detach().float()).numpy()
+
+
 def surface_proposals(decoder: torch.nn.Module, latent: torch.Tensor, config: ActiveTouchConfig,
                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Points on the predicted zero level set and their outward normals (normalised frame)."""
-    pts = rng.uniform(-1.0, 1.0, size=(config.proposal_points, 3)).astype(np.float32)
+    pts, sdf = _box_points(decoder, latent, config, rng)
     z = latent.detach().float()
-    with torch.no_grad():
-        sdf = decoder(torch.as_tensor(pts), z).numpy()
     pts = pts[np.abs(sdf) < config.near_surface]
     grad = np.zeros_like(pts)
     for step in range(config.projection_steps + 1):
@@ -248,9 +254,7 @@ def free_space_proposals(decoder: torch.nn.Module, latent: torch.Tensor, sigma: 
     ``sigma`` the SDF at x has std sqrt(J Sigma J^T); a point with 0 < sdf < near_surface
     whose SDF is within ``free_space_z`` of those stds of zero is a candidate, approached
     along the SDF gradient (from where the handle would be seen first)."""
-    pts = rng.uniform(-1.0, 1.0, size=(config.proposal_points, 3)).astype(np.float32)
-    with torch.no_grad():
-        sdf = decoder(torch.as_tensor(pts), latent.detach().float()).numpy()
+    pts, sdf = _box_points(decoder, latent, config, rng)
     pts = pts[(sdf > config.on_surface) & (sdf < config.near_surface)]
     if not len(pts):
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)

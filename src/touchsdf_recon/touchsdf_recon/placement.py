@@ -12,7 +12,7 @@ placed first by forward passes alone (the training code that best explains the s
 yaw; standing on the table at its size, at the best offset of a grid along it), and keeps the
 best by successive halving: all hypotheses run side by side in one batched decoder
 pass, and at each rung (Adam restarted) the worse half by windowed loss on the same point
-subsets is dropped (optionally, the survivors are then refined a while longer: the polish).
+subsets is dropped; the survivors are then refined a while longer (the polish).
 Survivors of one fit are warm starts of the next, beside fresh hypotheses when a new search is
 due (the touch count has doubled since the last), so a warm start that went wrong early does
 not stay wrong. All in the prior's normalised frame (units: normalised, radians); rclpy-free.
