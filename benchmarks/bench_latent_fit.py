@@ -16,6 +16,8 @@ timed beside the fit it follows. Goal: at most 1 s on 2 cores.
 Cold restart with training-code starts (recon.yaml cold_restarts + training_code_starts: 3):
 the warm update plus the cold start and the 3 best training codes as separate fits, side by
 side with the same starts in one batched fit (latent_fit.fit_latents); same best loss expected.
+Precision (bf16: auto, precision.py): the cpu recipe's full fit and a 128^3 mesh in bf16 autocast
+and in float32, side by side, and which one `auto` picks on this CPU.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
 """
 
@@ -100,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     touches = simulate_touches(obj.vertices, obj.faces, args.touches + 1, args.seed)
     pts, sdf = _stack(touches[: args.touches])
     more_pts, more_sdf = _stack(touches)
-    mesh_cfg = MeshingConfig(resolution=128, coarse_resolution=16, bf16=True)
+    mesh_cfg = MeshingConfig(resolution=128, coarse_resolution=16, bf16=cpu.bf16)
     print(f"{args.object}: {args.touches} touches, {len(pts)} points; "
           f"{torch.get_num_threads()} threads; decoder width {decoder.config.hidden_width}")
 
@@ -125,10 +127,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cpu recipe vs paper recipe: {paper.time_s / t_cpu.time_s:.1f}x faster")
     print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
           f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
+    bench_precision(decoder, cpu, pts, sdf, mean_latent, mesh_cfg)
     bench_restarts(decoder, latents, cpu, more_pts, more_sdf, t_cpu.latent)
     bench_placement(args, obj, touches)
     bench_decision(args, touches)
     return 0
+
+
+def bench_precision(decoder, cpu, pts, sdf, mean_latent, mesh_cfg) -> None:
+    """The same fit and mesh in bf16 autocast and in float32: what ``bf16: auto`` decides."""
+    from touchsdf_recon.precision import native_bf16, precision_label
+
+    times = {}
+    for bf16 in (True, False):
+        res = fit_latent(decoder, pts, sdf, replace(cpu, bf16=bf16), mean_latent=mean_latent)
+        mesh = mesh_decoder(decoder, res.latent, replace(mesh_cfg, bf16=bf16))
+        times[bf16] = (res.time_s, mesh.time_s)
+        label = "bf16 autocast" if bf16 else "float32"
+        print(f"{f'full fit + 128^3 mesh, {label}':>34}: {res.time_s:6.2f} s fit, "
+              f"{mesh.time_s:5.2f} s mesh, {res.iterations:4d} iterations, loss {res.loss:.5f}",
+              flush=True)
+    print(f"bf16 vs float32: fit {times[True][0] / times[False][0]:.2f}x, mesh "
+          f"{times[True][1] / times[False][1]:.2f}x the time; this CPU has bf16 matrix units: "
+          f"{native_bf16()}, so bf16: auto runs {precision_label('auto')}")
 
 
 def bench_restarts(decoder, latents, cpu, pts, sdf, warm_latent, codes: int = 3) -> None:

@@ -82,7 +82,7 @@ latent_fit:                # CPU recipe of the test-time fit (tuned with benchma
   lr_factor: 0.5
   lr_patience: 2           # windows
   points_per_iteration: 2048  # random subset per iteration (the final loss uses all points)
-  bf16: true
+  bf16: auto               # bfloat16 where the CPU has bf16 matrix units, else float32 (precision.py)
   window: 20               # iterations per loss window
   tol: 2.0e-3              # stop when the windowed loss falls by < 0.2% per window
   min_iterations: 40
@@ -96,5 +96,5 @@ meshing:
   margin: 1.5
   mode: coarse_to_fine
   batch_points: 16384
-  bf16: true
+  bf16: auto               # bfloat16 where the CPU has bf16 matrix units, else float32 (precision.py)
   keep_largest_component: false

@@ -96,10 +96,11 @@ live_meshing:              # meshes published after every fit
   resolution: 128
   coarse_resolution: 16
   mode: coarse_to_fine
-  bf16: true
+  bf16: auto               # bfloat16 where the CPU has bf16 matrix units (AMX, AVX512-BF16), else
+                           # float32, which is 2-3x faster there (precision.py)
 
 final_meshing:             # the `reconstruct` service and reconstruct_object
   resolution: 256
   coarse_resolution: 32
   mode: coarse_to_fine
-  bf16: true
+  bf16: auto

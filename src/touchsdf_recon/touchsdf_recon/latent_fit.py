@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from .losses import bounded_clamped_l1, clamped_l1, latent_regulariser
+from .precision import Bf16Setting, check_bf16, use_bf16
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,8 @@ class FitConfig:
     # 110 ms per iteration at 4.5M samples) and the final loss is measured on a fixed random
     # subset of this size, so a fit's cost stops growing with the touch count.
     full_pass_points: int = 262144
-    bf16: bool = True  # bfloat16 autocast of the decoder on CPU
+    bf16: Bf16Setting = "auto"  # bfloat16 autocast of the decoder: true, false, or auto =
+    # where the CPU has bf16 matrix units (precision.py; float32 is faster elsewhere)
     window: int = 20  # iterations per loss window (early stop and scheduler)
     tol: float = 0.0  # stop when the windowed loss falls by less than tol (relative); 0 = off
     min_iterations: int = 0  # never stop earlier than this
@@ -71,6 +73,7 @@ class FitConfig:
             raise ValueError("lr_factor must be in (0, 1) and lr_patience >= 0")
         if self.full_pass_points < 1:
             raise ValueError(f"full_pass_points must be >= 1, got {self.full_pass_points}")
+        check_bf16(self.bf16, "latent_fit bf16")
         if self.points_per_iteration < 0 or self.window < 1 or self.tol < 0:
             raise ValueError("points_per_iteration >= 0, window >= 1 and tol >= 0 required")
 
@@ -159,7 +162,7 @@ def _final_losses(decoder, latents: list[torch.Tensor], p_all, s_all, b_all, con
         p_all, s_all = p_all[keep], s_all[keep]
         b_all = None if b_all is None else b_all[keep]
     finals = []
-    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
         for z in latents:
             pred = torch.cat([decoder(c, z) for c in p_all.split(16384)])
             finals.append(float(_fit_loss(pred, s_all, b_all, config.clamp)
@@ -225,7 +228,7 @@ def fit_latent(
     with _frozen(decoder):
         for it in range(max_it):
             p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
                 pred = decoder(p, latent)
             loss = (_fit_loss(pred, s, b, config.clamp)
                     + latent_regulariser(latent, config.reg_weight))
@@ -265,7 +268,7 @@ def best_codes(decoder: torch.nn.Module, codes: torch.Tensor, points: np.ndarray
     p = torch.as_tensor(points[pick], dtype=torch.float32)
     s = torch.as_tensor(sdf[pick], dtype=torch.float32)
     losses = []
-    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
         for chunk in codes.split(32):  # batched passes, 32 codes each
             pred = decoder(p.expand(len(chunk), -1, -1), chunk)
             losses += [float(clamped_l1(row, s, config.clamp)) for row in pred]
@@ -349,7 +352,7 @@ def fit_latents(
                 break
             p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
             codes = torch.stack([rows[i] for i in active])
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
                 pred = decoder(p.expand(len(active), -1, -1), codes)
             per_row = torch.stack([  # each row's objective, exactly as fit_latent's
                 _fit_loss(pred[j], s, b, config.clamp)

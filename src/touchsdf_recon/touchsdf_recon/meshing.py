@@ -27,6 +27,8 @@ import numpy as np
 import torch
 from touchsdf_common.files import atomic_write_bytes
 
+from touchsdf_recon.precision import Bf16Setting, check_bf16, use_bf16
+
 log = logging.getLogger(__name__)
 
 SdfFunction = Callable[[np.ndarray], np.ndarray]  # (N, 3) float32 points -> (N,) sdf
@@ -43,7 +45,8 @@ class MeshingConfig:
     margin: float = 1.5  # refine a cell if min |sdf| at its corners < margin * cell diagonal
     mode: str = "coarse_to_fine"  # or "dense" (evaluate every grid point, the reference)
     batch_points: int = 16384  # decoder batch size (16k is the fastest on 2 CPU cores)
-    bf16: bool = True  # bfloat16 autocast for decoder evaluation on CPU
+    bf16: Bf16Setting = "auto"  # bfloat16 autocast of the decoder: true, false or auto (where
+    # the CPU has bf16 matrix units; precision.py)
     keep_largest_component: bool = False  # drop floating blobs (all six categories are one part)
 
     def __post_init__(self) -> None:
@@ -65,6 +68,7 @@ class MeshingConfig:
             raise ValueError(f"margin must be >= 1 (Lipschitz bound), got {self.margin}")
         if self.batch_points < 1:
             raise ValueError("batch_points must be >= 1")
+        check_bf16(self.bf16, "meshing bf16")
 
 
 @dataclass(frozen=True)
@@ -83,14 +87,16 @@ class MeshResult:
 
 
 def decoder_sdf(
-    decoder: torch.nn.Module, latent: torch.Tensor, batch_points: int = 16384, bf16: bool = True
+    decoder: torch.nn.Module, latent: torch.Tensor, batch_points: int = 16384,
+    bf16: Bf16Setting = "auto",
 ) -> SdfFunction:
     """Wrap a (frozen) decoder and one latent code as a numpy SDF function."""
     latent = latent.detach().float().reshape(-1)
 
     def fn(points: np.ndarray) -> np.ndarray:
         out = np.empty(len(points), dtype=np.float32)
-        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16,
+                                                    enabled=use_bf16(bf16)):
             for start in range(0, len(points), batch_points):
                 chunk = torch.from_numpy(np.ascontiguousarray(points[start : start + batch_points]))
                 out[start : start + len(chunk)] = decoder(chunk, latent).float().numpy()

@@ -30,6 +30,7 @@ import torch
 
 from touchsdf_recon.latent_fit import FitConfig
 from touchsdf_recon.losses import bounded_clamped_l1
+from touchsdf_recon.precision import use_bf16
 
 
 @dataclass(frozen=True)
@@ -241,7 +242,7 @@ class StartSamples:
         delta = torch.as_tensor(np.stack([h.delta for h in hypotheses]), dtype=torch.float32)
         out = []
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
-                                             enabled=fit_config.bf16):
+                                             enabled=use_bf16(fit_config.bf16)):
             for k in range(0, len(hypotheses), chunk):
                 r_, d_, s_ = rot[k:k + chunk], delta[k:k + chunk], sigma[k:k + chunk]
                 q = torch.einsum("kij,kmi->kmj", r_, self.points[None] - d_[:, None])
@@ -378,7 +379,8 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         """(K, M) SDF in the told frame's units (sigma * object-frame SDF): residuals measured
         in the object frame would shrink as the object grows, a bias toward larger sizes."""
         q, inv_s = transformed(p, params)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=fit_config.bf16):
+        with torch.autocast("cpu", dtype=torch.bfloat16,
+                            enabled=use_bf16(fit_config.bf16)):
             pred = decoder(q, lat)
         return pred.float() / inv_s[:, None]
 

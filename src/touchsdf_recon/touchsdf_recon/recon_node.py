@@ -39,6 +39,7 @@ from visualization_msgs.msg import Marker
 from touchsdf_msgs.msg import LocalSurface, ObjectInfo, PlacementEstimate, Reconstruction
 from touchsdf_msgs.srv import Reconstruct, SuggestTouch
 from touchsdf_recon.ground_truth import GroundTruthRefusedError, allowed_roots, load_ground_truth
+from touchsdf_recon.precision import precision_label
 from touchsdf_recon.recon_session import IncomingPatch, ObjectAnnouncement, ReconSession, Update
 
 POINT_FIELDS = ("x", "y", "z", "normal_x", "normal_y", "normal_z")
@@ -154,7 +155,8 @@ class ReconNode(Node):
         self.get_logger().info(
             f"model {config.resolved_model_dir()} (latent {self.recon.mean_latent.numel()}), "
             f"live meshes at {config.live_meshing.resolution}^3, placement "
-            f"{config.placement.mode}, session store "
+            f"{config.placement.mode}, decoder in "
+            f"{precision_label(self.recon.fit_config.bf16)}, session store "
             + (str(store.directory) if store else "off"))
 
     @property

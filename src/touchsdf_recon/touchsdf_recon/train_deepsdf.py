@@ -45,6 +45,7 @@ from .latent_fit import FitConfig
 from .losses import clamped_l1, latent_regulariser
 from .meshing import MeshingConfig
 from .model_io import save_model, torch_load_checked, torch_save_atomic
+from .precision import Bf16Setting, check_bf16, use_bf16
 from .sdf_data import MANIFEST_FILE, load_samples, object_file_name, sample_balanced
 
 SPEC_FILE = "spec.yaml"
@@ -75,7 +76,7 @@ class DeepSDFTrainConfig:
     latent_init_std: float = 0.01  # latent codes start as N(0, std^2)
     code_reg_lambda: float = 1e-4  # weight of ||z||^2
     code_reg_warmup_epochs: int = 100  # regulariser weight ramps as min(1, epoch / this)
-    bf16: bool = False  # bfloat16 autocast on CPU
+    bf16: Bf16Setting = False  # bfloat16 autocast on CPU: true, false or auto (precision.py)
     checkpoint_every: int = 10  # epochs between checkpoints
     num_threads: int = 0  # torch threads; 0 = leave torch's default
     seed: int = 0
@@ -91,6 +92,7 @@ class DeepSDFTrainConfig:
             raise ValueError(f"training.lr_factor must be in (0, 1), got {self.lr_factor}")
         if self.code_reg_lambda < 0 or self.code_reg_warmup_epochs < 0 or self.num_threads < 0:
             raise ValueError("code_reg_lambda, code_reg_warmup_epochs, num_threads must be >= 0")
+        check_bf16(self.bf16, "training.bf16")
 
 
 @dataclass(frozen=True)
@@ -349,7 +351,7 @@ def train(experiment: str | os.PathLike, spec: ExperimentSpec, progress: bool = 
         for start in range(0, len(xyz_t), cfg.batch_points):
             sl = slice(start, start + cfg.batch_points)
             z = latents[ids_t[sl]]
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(cfg.bf16)):
                 pred = decoder(xyz_t[sl], z)
             l1 = clamped_l1(pred, sdf_t[sl], cfg.clamp)
             loss = l1 + latent_regulariser(z, reg)
