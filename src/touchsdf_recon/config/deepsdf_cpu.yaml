@@ -62,7 +62,8 @@ training:
   latent_init_std: 0.01    # latent codes ~ N(0, 0.01^2)
   code_reg_lambda: 1.0e-4  # ||z||^2 prior weight
   code_reg_warmup_epochs: 100
-  bf16: true
+  bf16: true               # how the shipped prior was trained (AMX CPU); auto: float32 where the
+                           # CPU has no bf16 matrix units, faster there (precision.py)
   checkpoint_every: 5      # epochs
   num_threads: 2           # the budget; `train_deepsdf --threads 1` is faster when the 2 cores
                            # are shared with other jobs (OpenMP barriers stall)
@@ -82,7 +83,7 @@ latent_fit:                # CPU recipe of the test-time fit (tuned with benchma
   lr_factor: 0.5
   lr_patience: 2           # windows
   points_per_iteration: 2048  # random subset per iteration (the final loss uses all points)
-  bf16: auto               # bfloat16 where the CPU has bf16 matrix units, else float32 (precision.py)
+  bf16: auto               # bfloat16 on CPUs with bf16 matrix units, else float32 (precision.py)
   window: 20               # iterations per loss window
   tol: 2.0e-3              # stop when the windowed loss falls by < 0.2% per window
   min_iterations: 40
@@ -96,5 +97,5 @@ meshing:
   margin: 1.5
   mode: coarse_to_fine
   batch_points: 16384
-  bf16: auto               # bfloat16 where the CPU has bf16 matrix units, else float32 (precision.py)
+  bf16: auto               # bfloat16 on CPUs with bf16 matrix units, else float32 (precision.py)
   keep_largest_component: false
