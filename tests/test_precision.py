@@ -51,7 +51,7 @@ def test_bad_settings_are_rejected_with_their_name(bad):
 
 def test_shipped_settings_say_auto():
     """The shipped fit recipe and both meshings choose by the CPU (most laptops lack bf16
-    units, where bf16 autocast is 2-3x slower than float32)."""
+    units, where bf16 autocast is 1.8-3.6x slower than float32)."""
     from touchsdf_recon.reconstructor import Reconstructor
 
     config = ReconConfig.from_yaml()

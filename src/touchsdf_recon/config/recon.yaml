@@ -97,7 +97,7 @@ live_meshing:              # meshes published after every fit
   coarse_resolution: 16
   mode: coarse_to_fine
   bf16: auto               # bfloat16 where the CPU has bf16 matrix units (AMX, AVX512-BF16), else
-                           # float32, which is 2-3x faster there (precision.py)
+                           # float32, 1.8-3.6x faster there (precision.py)
 
 final_meshing:             # the `reconstruct` service and reconstruct_object
   resolution: 256
