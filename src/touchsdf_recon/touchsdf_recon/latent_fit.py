@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from .losses import bounded_clamped_l1, clamped_l1, latent_regulariser
-from .precision import Bf16Setting, check_bf16, use_bf16
+from .precision import Bf16Setting, check_bf16, decoder_autocast, use_bf16
 
 
 @dataclass(frozen=True)
@@ -162,7 +162,7 @@ def _final_losses(decoder, latents: list[torch.Tensor], p_all, s_all, b_all, con
         p_all, s_all = p_all[keep], s_all[keep]
         b_all = None if b_all is None else b_all[keep]
     finals = []
-    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
+    with torch.no_grad(), decoder_autocast(config.bf16):
         for z in latents:
             pred = torch.cat([decoder(c, z) for c in p_all.split(16384)])
             finals.append(float(_fit_loss(pred, s_all, b_all, config.clamp)
@@ -225,10 +225,11 @@ def fit_latent(
     history: list[float] = []
     converged = False
     w = config.window
+    bf16 = use_bf16(config.bf16)  # resolved once, not per iteration
     with _frozen(decoder):
         for it in range(max_it):
             p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
+            with decoder_autocast(bf16):
                 pred = decoder(p, latent)
             loss = (_fit_loss(pred, s, b, config.clamp)
                     + latent_regulariser(latent, config.reg_weight))
@@ -268,7 +269,7 @@ def best_codes(decoder: torch.nn.Module, codes: torch.Tensor, points: np.ndarray
     p = torch.as_tensor(points[pick], dtype=torch.float32)
     s = torch.as_tensor(sdf[pick], dtype=torch.float32)
     losses = []
-    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
+    with torch.no_grad(), decoder_autocast(config.bf16):
         for chunk in codes.split(32):  # batched passes, 32 codes each
             pred = decoder(p.expand(len(chunk), -1, -1), chunk)
             losses += [float(clamped_l1(row, s, config.clamp)) for row in pred]
@@ -345,6 +346,7 @@ def fit_latents(
     converged = [False] * len(starts)
     active = list(range(len(starts)))
     w = config.window
+    bf16 = use_bf16(config.bf16)  # resolved once, not per iteration
     with _frozen(decoder):
         for it in range(max(max_its)):
             active = [i for i in active if it < max_its[i] and not converged[i]]
@@ -352,7 +354,7 @@ def fit_latents(
                 break
             p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
             codes = torch.stack([rows[i] for i in active])
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(config.bf16)):
+            with decoder_autocast(bf16):
                 pred = decoder(p.expand(len(active), -1, -1), codes)
             per_row = torch.stack([  # each row's objective, exactly as fit_latent's
                 _fit_loss(pred[j], s, b, config.clamp)

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from touchsdf_common.files import atomic_write_bytes
 
-from touchsdf_recon.precision import Bf16Setting, check_bf16, use_bf16
+from touchsdf_recon.precision import Bf16Setting, check_bf16, decoder_autocast, use_bf16
 
 log = logging.getLogger(__name__)
 
@@ -92,11 +92,11 @@ def decoder_sdf(
 ) -> SdfFunction:
     """Wrap a (frozen) decoder and one latent code as a numpy SDF function."""
     latent = latent.detach().float().reshape(-1)
+    bf16 = use_bf16(bf16)  # resolved once, not per call
 
     def fn(points: np.ndarray) -> np.ndarray:
         out = np.empty(len(points), dtype=np.float32)
-        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16,
-                                                    enabled=use_bf16(bf16)):
+        with torch.inference_mode(), decoder_autocast(bf16):
             for start in range(0, len(points), batch_points):
                 chunk = torch.from_numpy(np.ascontiguousarray(points[start : start + batch_points]))
                 out[start : start + len(chunk)] = decoder(chunk, latent).float().numpy()

@@ -30,7 +30,7 @@ import torch
 
 from touchsdf_recon.latent_fit import FitConfig
 from touchsdf_recon.losses import bounded_clamped_l1
-from touchsdf_recon.precision import use_bf16
+from touchsdf_recon.precision import decoder_autocast, use_bf16
 
 
 @dataclass(frozen=True)
@@ -241,8 +241,7 @@ class StartSamples:
         sigma = torch.exp(torch.as_tensor([h.log_scale for h in hypotheses], dtype=torch.float32))
         delta = torch.as_tensor(np.stack([h.delta for h in hypotheses]), dtype=torch.float32)
         out = []
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16,
-                                             enabled=use_bf16(fit_config.bf16)):
+        with torch.no_grad(), decoder_autocast(fit_config.bf16):
             for k in range(0, len(hypotheses), chunk):
                 r_, d_, s_ = rot[k:k + chunk], delta[k:k + chunk], sigma[k:k + chunk]
                 q = torch.einsum("kij,kmi->kmj", r_, self.points[None] - d_[:, None])
@@ -354,6 +353,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     max_tilt = math.radians(config.max_tilt_deg) if config.estimate_tilt else 0.0
     log_range = math.log(config.max_scale_change)
     clamp = fit_config.clamp
+    bf16 = use_bf16(fit_config.bf16)  # resolved once, not per iteration
 
     alive = list(starts)
     latent = torch.stack([h.latent.float() for h in alive]).clone().requires_grad_(True)
@@ -379,8 +379,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         """(K, M) SDF in the told frame's units (sigma * object-frame SDF): residuals measured
         in the object frame would shrink as the object grows, a bias toward larger sizes."""
         q, inv_s = transformed(p, params)
-        with torch.autocast("cpu", dtype=torch.bfloat16,
-                            enabled=use_bf16(fit_config.bf16)):
+        with decoder_autocast(bf16):
             pred = decoder(q, lat)
         return pred.float() / inv_s[:, None]
 

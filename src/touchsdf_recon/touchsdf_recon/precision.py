@@ -40,3 +40,8 @@ def precision_label(setting: Bf16Setting) -> str:
     """'bf16' or 'float32' as ``setting`` resolves here, with '(auto)' when it was chosen."""
     name = "bf16" if use_bf16(setting) else "float32"
     return f"{name} (auto)" if setting == "auto" else name
+
+
+def decoder_autocast(setting: Bf16Setting) -> torch.autocast:
+    """CPU autocast in bf16 when ``setting`` resolves to it, else disabled (float32)."""
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(setting))

@@ -45,7 +45,7 @@ from .latent_fit import FitConfig
 from .losses import clamped_l1, latent_regulariser
 from .meshing import MeshingConfig
 from .model_io import save_model, torch_load_checked, torch_save_atomic
-from .precision import Bf16Setting, check_bf16, use_bf16
+from .precision import Bf16Setting, check_bf16, decoder_autocast, use_bf16
 from .sdf_data import MANIFEST_FILE, load_samples, object_file_name, sample_balanced
 
 SPEC_FILE = "spec.yaml"
@@ -340,6 +340,7 @@ def train(experiment: str | os.PathLike, spec: ExperimentSpec, progress: bool = 
         desc="deepsdf", unit="epoch", disable=not progress,
     )
     decoder.train()
+    bf16 = use_bf16(cfg.bf16)  # resolved once, not per batch
     for epoch in bar:
         t0 = time.perf_counter()
         xyz, sdf, ids = epoch_samples(td, cfg, epoch)
@@ -351,7 +352,7 @@ def train(experiment: str | os.PathLike, spec: ExperimentSpec, progress: bool = 
         for start in range(0, len(xyz_t), cfg.batch_points):
             sl = slice(start, start + cfg.batch_points)
             z = latents[ids_t[sl]]
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16(cfg.bf16)):
+            with decoder_autocast(bf16):
                 pred = decoder(xyz_t[sl], z)
             l1 = clamped_l1(pred, sdf_t[sl], cfg.clamp)
             loss = l1 + latent_regulariser(z, reg)
