@@ -128,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
           f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
     bench_precision(decoder, cpu, pts, sdf, mean_latent, mesh_cfg)
+    bench_subnormals(args, cpu, pts, sdf, mean_latent, mesh_cfg)
     bench_restarts(decoder, latents, cpu, more_pts, more_sdf, t_cpu.latent)
     bench_placement(args, obj, touches)
     bench_decision(args, touches)
@@ -150,6 +151,27 @@ def bench_precision(decoder, cpu, pts, sdf, mean_latent, mesh_cfg) -> None:
     print(f"bf16 vs float32: fit {times[True][0] / times[False][0]:.2f}x, mesh "
           f"{times[True][1] / times[False][1]:.2f}x the time; this CPU has bf16 matrix units: "
           f"{native_bf16()}, so bf16: auto runs {precision_label('auto')}")
+
+
+def bench_subnormals(args, cpu, pts, sdf, mean_latent, mesh_cfg) -> None:
+    """The float32 fit and mesh with the trained weights' subnormals kept vs flushed to zero
+    (freeze_for_inference flushes them: bit-identical results, faster products on CPUs)."""
+    runs = {}
+    for flush in (False, True):
+        decoder, _ = load_decoder(args.model)
+        decoder = freeze_for_inference(decoder, flush_subnormals=flush)
+        fp32 = replace(cpu, bf16=False)
+        res = fit_latent(decoder, pts, sdf, fp32, mean_latent=mean_latent)
+        mesh = mesh_decoder(decoder, res.latent, replace(mesh_cfg, bf16=False))
+        runs[flush] = (res, mesh)
+        label = "flushed" if flush else "kept"
+        print(f"{f'float32 fit + mesh, subnormals {label}':>34}: {res.time_s:6.2f} s fit, "
+              f"{mesh.time_s:5.2f} s mesh, {res.iterations:4d} iterations, loss {res.loss:.6f}",
+              flush=True)
+    (kept, kept_mesh), (flushed, flushed_mesh) = runs[False], runs[True]
+    same = torch.equal(kept.latent, flushed.latent)
+    print(f"subnormals flushed vs kept: fit {kept.time_s / flushed.time_s:.2f}x, mesh "
+          f"{kept_mesh.time_s / flushed_mesh.time_s:.2f}x faster; same latent code: {same}")
 
 
 def bench_restarts(decoder, latents, cpu, pts, sdf, warm_latent, codes: int = 3) -> None:

@@ -7,7 +7,13 @@ from pathlib import Path
 import pytest
 import torch
 from touchsdf_recon.config_io import load_yaml
-from touchsdf_recon.decoder import Decoder, DecoderConfig, PositionalEncoding, freeze_for_inference
+from touchsdf_recon.decoder import (
+    Decoder,
+    DecoderConfig,
+    PositionalEncoding,
+    flush_subnormals_,
+    freeze_for_inference,
+)
 from touchsdf_recon.losses import clamped_l1, latent_regulariser
 from touchsdf_recon.model_io import load_decoder, load_latents, save_model
 from touchsdf_recon.train_deepsdf import load_spec
@@ -98,6 +104,31 @@ def test_freeze_for_inference_keeps_outputs():
     frozen = freeze_for_inference(decoder)
     torch.testing.assert_close(frozen(xyz, z), before, atol=1e-6, rtol=1e-5)
     assert not any(p.requires_grad for p in frozen.parameters())
+
+
+def test_freezing_flushes_subnormal_weights_and_keeps_outputs_exact():
+    # trained weights decay into float32's subnormal range, which slows CPU matrix products
+    torch.manual_seed(3)
+    decoder = Decoder(TINY).eval()
+    freeze_for_inference(decoder)
+    with torch.no_grad():
+        weight = decoder.layers[1].weight
+        weight[0, :5] = torch.tensor([1e-39, -3e-41, 1e-45, 2e-38, 0.0])
+    xyz, z = torch.rand(64, 3) * 2 - 1, torch.randn(8)
+    before = decoder(xyz, z).detach()
+    assert flush_subnormals_(weight) == 3, "1e-39, -3e-41 and 1e-45 are subnormal in float32"
+    assert weight[0, :5].tolist() == [0.0, 0.0, 0.0, pytest.approx(2e-38), 0.0]
+    assert torch.equal(decoder(xyz, z), before), "flushing subnormals must not change outputs"
+    assert flush_subnormals_(torch.arange(4)) == 0  # integer tensors have none
+
+
+def test_the_shipped_decoder_has_no_subnormal_weights_once_frozen():
+    decoder, _ = load_decoder(CONFIG_DIR.parent / "models" / "deepsdf_cpu")
+    tiny = torch.finfo(torch.float32).tiny
+    had = sum(int(((p != 0) & (p.abs() < tiny)).sum()) for p in decoder.parameters())
+    frozen = freeze_for_inference(decoder)
+    left = sum(int(((p != 0) & (p.abs() < tiny)).sum()) for p in frozen.parameters())
+    assert left == 0, f"{left} subnormal weights left after freezing (had {had} before)"
 
 
 def test_bad_configs_are_rejected():

@@ -214,11 +214,36 @@ class Decoder(nn.Module):
         return torch.tanh(out) if cfg.output_tanh else out
 
 
-def freeze_for_inference(decoder: Decoder) -> Decoder:
-    """Eval mode, no parameter gradients, weight norm folded into plain weights (faster).
+def flush_subnormals_(tensor: torch.Tensor) -> int:
+    """Set the tensor's subnormal entries (0 < |x| < 1.2e-38 in float32) to 0; how many.
+
+    Training leaves some weights decayed into that range (the shipped decoder: about 1900 of
+    its 0.4 M). On CPUs that compute float32 without bf16 units, a matrix product whose
+    operand holds subnormals runs far slower: 205 ms instead of 9.6 ms for a 2048 x 256 by
+    256 x 256 product in the backward pass (benchmarks/bench_latent_fit.py, "subnormal").
+    Their products with activations of order 1 lie far below float32's rounding of any
+    sum they join, so zeroing them leaves every output as it was.
+    """
+    if not tensor.is_floating_point():
+        return 0
+    tiny = torch.finfo(tensor.dtype).tiny
+    subnormal = (tensor != 0) & (tensor.abs() < tiny)
+    count = int(subnormal.sum())
+    if count:
+        with torch.no_grad():
+            tensor.masked_fill_(subnormal, 0.0)
+    return count
+
+
+def freeze_for_inference(decoder: Decoder, flush_subnormals: bool = True) -> Decoder:
+    """Eval mode, no parameter gradients, weight norm folded into plain weights, subnormal
+    weights flushed to zero (all faster, outputs unchanged).
 
     Used by the test-time fit and meshing: the decoder is frozen there, so recomputing
-    g * v / |v| on every forward pass is wasted work. Modifies and returns ``decoder``.
+    g * v / |v| on every forward pass is wasted work, and subnormal weights slow every
+    float32 product that reads them (:func:`flush_subnormals_`; ``flush_subnormals=False``
+    keeps them, for the benchmark that measures what they cost). Modifies and returns
+    ``decoder``.
     """
     from torch.nn.utils import parametrize
 
@@ -227,4 +252,6 @@ def freeze_for_inference(decoder: Decoder) -> Decoder:
             parametrize.remove_parametrizations(layer, "weight", leave_parametrized=True)
     for p in decoder.parameters():
         p.requires_grad_(False)
+        if flush_subnormals:
+            flush_subnormals_(p)
     return decoder.eval()
