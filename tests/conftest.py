@@ -44,6 +44,25 @@ def pytest_configure(config: pytest.Config) -> None:
                                 + "; ".join(problems) + f". {SETUP_HINT}")
 
 
+def pytest_report_header(config: pytest.Config) -> list[str]:
+    """What decides the suite's speed, at the top of every log (a CI log included): the cores
+    and whether the CPU has bf16 matrix units (fits run bf16 there, float32 elsewhere)."""
+    import torch
+    from touchsdf_recon.precision import native_bf16, precision_label
+
+    model = next((line.split(":", 1)[1].strip() for line in _read_lines("/proc/cpuinfo")
+                  if line.startswith("model name")), "CPU model unknown")
+    return [f"touchsdf: {model}, {os.cpu_count()} cores, torch {torch.__version__}, bf16 matrix units: "
+            f"{native_bf16()}, so bf16: auto runs {precision_label('auto')}"]
+
+
+def _read_lines(path: str) -> list[str]:
+    try:
+        return Path(path).read_text().splitlines()
+    except OSError:
+        return []
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     """Remember each phase's outcome on the item, so fixtures can tell a failing test."""
