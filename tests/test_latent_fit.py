@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 import torch
 from touchsdf_recon.decoder import Decoder, DecoderConfig, freeze_for_inference
-from touchsdf_recon.latent_fit import FitConfig, fit_latent, initial_latent
+from touchsdf_recon.latent_fit import (
+    FitCancelledError,
+    FitConfig,
+    Start,
+    fit_latent,
+    fit_latents,
+    initial_latent,
+)
 from touchsdf_recon.losses import clamped_l1
 from touchsdf_recon.sdf_data import sample_balanced
 
@@ -175,3 +182,26 @@ def test_a_batched_fit_equals_separate_fits_of_each_start(sphere_family):
         torch.testing.assert_close(got.latent, alone.latent, atol=1e-4, rtol=1e-3)
     assert len({r.iterations for r in batched}) > 1, "the starts should stop at different times"
     assert fit_latents(dec, pts, sdf, [], config) == []
+
+
+def test_a_fit_asked_to_stop_ends_at_the_next_iteration(sphere_family):
+    dec, latents = sphere_family
+    pts, sdf = _touch_points(0.35, 200, 0)
+    asked = []
+
+    def stop_after_3() -> bool:
+        asked.append(1)
+        return len(asked) > 3
+
+    config = FitConfig(lr=1e-2, max_iterations=500)
+    with pytest.raises(FitCancelledError):
+        fit_latent(dec, pts, sdf, config, mean_latent=latents.mean(0), should_stop=stop_after_3)
+    assert len(asked) == 4, f"asked {len(asked)} times: once per iteration, then it stopped"
+    asked.clear()
+    with pytest.raises(FitCancelledError):
+        fit_latents(dec, pts, sdf, [Start(latents[0], warm=True), Start(latents[1], warm=False)],
+                    config, should_stop=stop_after_3)
+    assert len(asked) == 4
+    result = fit_latent(dec, pts, sdf, FitConfig(lr=1e-2, max_iterations=5),
+                        mean_latent=latents.mean(0), should_stop=lambda: False)
+    assert result.iterations == 5, "a stop test that says no changes nothing"

@@ -10,6 +10,7 @@ import pytest
 import torch
 import trimesh
 from touchsdf_objects.objects import load_object
+from touchsdf_recon.latent_fit import FitCancelledError
 from touchsdf_recon.placement import (
     Hypothesis,
     PlacementConfig,
@@ -165,6 +166,20 @@ def test_a_wrong_yaw_size_and_position_are_found_from_touches_of_a_known_shape(
     true_frame = (recon.to_world(mesh.vertices) - pose[:3, 3]) @ pose[:3, :3] / SCALE_M
     m = mesh_metrics(true_frame, mesh.faces, obj.vertices, obj.faces, 0)
     assert m["fscore_1pct"] > 0.6, f"F@1% {m['fscore_1pct']:.3f} in the true frame"
+
+
+def test_a_placement_search_asked_to_stop_ends_and_leaves_the_fit_state_as_it_was() -> None:
+    config = ReconConfig.from_yaml()
+    recon = Reconstructor(dataclasses.replace(config, num_threads=1, placement=dataclasses.replace(
+        config.placement, mode="estimate")))
+    obj, pose = _placed("mug:0")
+    recon.set_object(pose, SCALE_M)
+    recon.add_patch(0, *_world_surface(obj, pose, 500))
+    recon.request_stop()
+    with pytest.raises(FitCancelledError):
+        recon.fit()
+    assert recon.last_fit is None and recon.latent is None and not recon.hypotheses
+    assert recon.searched_at == 0, "a cancelled search must not count as the search at 1 touch"
 
 
 def test_each_fresh_hypothesis_starts_from_the_training_code_that_fits_its_own_frame(

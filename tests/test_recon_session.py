@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 from collections import Counter
 
 import numpy as np
@@ -204,3 +205,29 @@ def test_a_failing_update_is_counted_and_the_worker_keeps_serving(config) -> Non
         assert session.worker.stop(30)
     assert calls[:2] == [1, 2] and set(calls[2:]) <= {2}, \
         f"one failed publication, then the fit of 2 touches (and its restart if it won): {calls}"
+
+
+def test_stop_ends_a_long_fit_at_once_and_keeps_the_touches(config, tmp_path) -> None:
+    """A node asked to exit must not wait for a fit that can take a minute: stop() ends the
+    running fit at its next iteration, counts no fit error, and the touches stay stored."""
+    long_fit = dataclasses.replace(config, fit_overrides={
+        "max_iterations": 100000, "max_iterations_warm": 100000, "tol": 0.0})
+    fitting = threading.Event()
+    session, events = session_of(long_fit, SessionStore(tmp_path / "store"))
+    session.events.gauge = lambda key, value: (fitting.set() if key == "fitting" and value
+                                                else None)
+    session.worker.start()
+    session.announce(announcement(), None)
+    session.queue_patch(sphere_patch(0))
+    session.worker.submit(lambda: None)
+    assert fitting.wait(60), "the fit did not start"
+    time.sleep(1.0)  # well inside a fit of 100000 iterations
+    started = time.monotonic()
+    assert session.stop(timeout_s=30), "the worker did not end within 30 s of stop()"
+    took = time.monotonic() - started
+    assert took < 5.0, f"stop() took {took:.1f} s: the fit did not end at its next iteration"
+    assert not events.rejected, f"a cancelled fit is not an error: {events.details}"
+    assert session.recon.last_fit is None, "a cancelled fit must not be kept"
+    assert session.recon.cold_at == 0, "a cancelled fit leaves the fit state as it found it"
+    again, _ = session_of(config, SessionStore(tmp_path / "store"))
+    assert again.announce(announcement(), None).recovered == 1, "the touch must stay stored"

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -76,6 +77,23 @@ class FitConfig:
         check_bf16(self.bf16, "latent_fit bf16")
         if self.points_per_iteration < 0 or self.window < 1 or self.tol < 0:
             raise ValueError("points_per_iteration >= 0, window >= 1 and tol >= 0 required")
+
+
+class FitCancelledError(RuntimeError):
+    """A fit's ``should_stop`` said stop (the node is shutting down): no result, nothing kept.
+
+    A fit on a CPU without bf16 units can run a minute; a node asked to exit waits for its
+    worker, so the fit loops check ``should_stop`` once per iteration instead of finishing.
+    """
+
+
+StopCheck = Callable[[], bool] | None  # a fit's cancellation test, called once per iteration
+
+
+def check_stop(should_stop: StopCheck) -> None:
+    """Raise :class:`FitCancelledError` when ``should_stop`` says so (None: never)."""
+    if should_stop is not None and should_stop():
+        raise FitCancelledError("fit cancelled")
 
 
 @dataclass
@@ -189,13 +207,15 @@ def fit_latent(
     mean_latent: torch.Tensor | None = None,
     init_latent: torch.Tensor | None = None,
     lower_bound: np.ndarray | torch.Tensor | None = None,
+    should_stop: StopCheck = None,
 ) -> FitResult:
     """Optimise a latent code so that decoder(points, z) ~ sdf; decoder weights stay frozen.
 
     ``init_latent`` warm-starts (with ``lr_warm`` and ``max_iterations_warm``); otherwise the
     start is chosen by ``config.init``. ``lower_bound`` (N,) bool marks samples whose target is
     only a lower bound of the SDF (free space known to reach at least that far, e.g. below the
-    table): they cost nothing while the prediction is at or above it. Respects
+    table): they cost nothing while the prediction is at or above it. ``should_stop`` is
+    asked once per iteration; True raises :class:`FitCancelledError`. Respects
     ``torch.get_num_threads()``.
     """
     config = config or FitConfig()
@@ -228,6 +248,7 @@ def fit_latent(
     bf16 = use_bf16(config.bf16)  # resolved once, not per iteration
     with _frozen(decoder):
         for it in range(max_it):
+            check_stop(should_stop)
             p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
             with decoder_autocast(bf16):
                 pred = decoder(p, latent)
@@ -312,6 +333,7 @@ def fit_latents(
     starts: list[Start],
     config: FitConfig | None = None,
     lower_bound: np.ndarray | torch.Tensor | None = None,
+    should_stop: StopCheck = None,
 ) -> list[FitResult]:
     """:func:`fit_latent` for several starting codes at once, one batched decoder pass per
     iteration (the decoder multiplies each code once; the points are shared).
@@ -320,6 +342,7 @@ def fit_latents(
     sees the same point subsets as a separate fit_latent with this config would, so the results
     equal separate fits up to float rounding; rows that have stopped leave the batch. The
     returned results are in the order of ``starts``; each ``time_s`` is the whole batch's.
+    ``should_stop``: as in :func:`fit_latent`.
     """
     config = config or FitConfig()
     if not starts:
@@ -352,6 +375,7 @@ def fit_latents(
             active = [i for i in active if it < max_its[i] and not converged[i]]
             if not active:
                 break
+            check_stop(should_stop)
             p, s, b = _subset(p_all, s_all, b_all, k, config, gen)
             codes = torch.stack([rows[i] for i in active])
             with decoder_autocast(bf16):

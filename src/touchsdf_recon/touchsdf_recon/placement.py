@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from touchsdf_recon.latent_fit import FitConfig
+from touchsdf_recon.latent_fit import FitConfig, StopCheck, check_stop
 from touchsdf_recon.losses import bounded_clamped_l1
 from touchsdf_recon.precision import decoder_autocast, use_bf16
 
@@ -319,7 +319,8 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
                   up: np.ndarray, starts: list[Hypothesis], config: PlacementConfig,
                   fit_config: FitConfig, iterations: int | None = None,
                   lower_bound: np.ndarray | None = None,
-                  contact_points: np.ndarray | None = None) -> PlacementFit:
+                  contact_points: np.ndarray | None = None,
+                  should_stop: StopCheck = None) -> PlacementFit:
     """Jointly fit latent and placement of every start; successive halving down to
     ``config.survivors``; returns them best first, each with its loss on all samples.
 
@@ -328,7 +329,8 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     a lower bound (free space below the table). ``contact_points`` (C, 3): points just above
     the table where the object must rest (the smallest SDF among them is pulled to <= 0).
     ``iterations``: total budget (default: search_iterations when a start is fresh, else
-    refine_iterations).
+    refine_iterations). ``should_stop`` is asked once per iteration; True raises
+    :class:`~touchsdf_recon.latent_fit.FitCancelledError`.
     """
     if not starts:
         raise ValueError("fit_placement needs at least one starting hypothesis")
@@ -407,6 +409,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         scores = torch.zeros(len(alive))
         steps = per_rung if rung < rungs - 1 else max(config.window, iterations - total)
         for it in range(steps):
+            check_stop(should_stop)
             idx = torch.randint(0, n, (m,), generator=gen) if m < n else torch.arange(n)
             loss_k = objective(p_all[idx], s_all[idx], b_all[idx], pose, latent)
             opt.zero_grad(set_to_none=True)

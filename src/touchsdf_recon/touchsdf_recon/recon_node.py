@@ -388,7 +388,8 @@ class ReconNode(Node):
         self.health.publish_diagnostics()
 
     def stop(self) -> None:
-        self.session.worker.stop(timeout_s=30.0)
+        if not self.session.stop(timeout_s=30.0):
+            self.get_logger().warning("the fit worker did not end within 30 s of the stop")
 
 
 def main(argv: list[str] | None = None) -> int:

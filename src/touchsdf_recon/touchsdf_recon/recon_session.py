@@ -23,6 +23,7 @@ from typing import Protocol
 import numpy as np
 from touchsdf_common.worker import QueueWorker
 
+from touchsdf_recon.latent_fit import FitCancelledError
 from touchsdf_recon.meshing import MeshResult
 from touchsdf_recon.reconstructor import Fit, Reconstructor
 from touchsdf_recon.touch_suggestions import TouchSuggestion
@@ -273,4 +274,13 @@ class ReconSession:
         return refit
 
     def _process(self, refit: bool) -> None:
-        self.update(refit)
+        try:
+            self.update(refit)
+        except FitCancelledError:
+            pass  # stop() asked for it: the absorbed touches are in the reconstructor and store
+
+    def stop(self, timeout_s: float = 30.0) -> bool:
+        """End the worker: the running fit stops at its next iteration (Reconstructor.
+        request_stop) instead of running to its end; True when the worker ended in time."""
+        self.recon.request_stop()
+        return self.worker.stop(timeout_s=timeout_s)

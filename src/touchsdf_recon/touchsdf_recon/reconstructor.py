@@ -9,7 +9,10 @@ arrives) and meshes the result with coarse-to-fine marching cubes.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -20,6 +23,7 @@ from touchsdf_common.tactip import TacTipGeometry
 from touchsdf_recon.active_touch import prior_precision
 from touchsdf_recon.config_io import dataclass_from_dict
 from touchsdf_recon.latent_fit import (
+    FitCancelledError,
     FitConfig,
     FitResult,
     Start,
@@ -109,6 +113,27 @@ class Reconstructor:
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
         self._pending: list[Start] = []  # starts fit_first left for fit_pending
         self._pending_samples: tuple = ()  # and the samples fit_first fitted (same for both)
+        # set by request_stop(): the running fit raises FitCancelledError at its next iteration
+        self.stop_requested = threading.Event()
+
+    def request_stop(self) -> None:
+        """End the running fit (and refuse new ones) at the next iteration: FitCancelledError.
+
+        For a node shutting down: its worker would otherwise finish a fit that can take a
+        minute on a CPU without bf16 units. Patches and the last fit are kept as they were.
+        """
+        self.stop_requested.set()
+
+    @contextmanager
+    def _cancellable(self) -> Iterator[None]:
+        """A fit that is cancelled leaves the fit state (cold start and search counts, pending
+        starts) as it found it, so that the next fit decides as if it had not begun."""
+        saved = (self.cold_at, self.searched_at, self._pending, self._pending_samples)
+        try:
+            yield
+        except FitCancelledError:
+            self.cold_at, self.searched_at, self._pending, self._pending_samples = saved
+            raise
 
     @property
     def estimating(self) -> bool:
@@ -259,27 +284,33 @@ class Reconstructor:
     # ------------------------------------------------------------------------------ fitting
     def fit(self, warm_start: bool = True) -> Fit:
         """Fit the latent to every stored patch: warm from the last fit unless told otherwise,
-        plus the cold starts that are due, all in one batch; the lowest loss wins."""
-        points, sdf, bound = self._fit_inputs()
-        if self.estimating:
-            return self._fit_placement(points, sdf, bound, warm_start)
-        starts = self._starts(points, sdf, warm_start)
-        if len(starts) == 1:  # one start: exactly the single fit
-            return self._keep(self._fit_one(starts[0], points, sdf, bound), len(points))
-        # several: one batched fit, each start with its own recipe and schedule
-        fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config, lower_bound=bound)
-        return self._keep(min(fits, key=lambda f: f.loss), len(points))  # ties: warm first
+        plus the cold starts that are due, all in one batch; the lowest loss wins.
+        Raises FitCancelledError after request_stop()."""
+        with self._cancellable():
+            points, sdf, bound = self._fit_inputs()
+            if self.estimating:
+                return self._fit_placement(points, sdf, bound, warm_start)
+            starts = self._starts(points, sdf, warm_start)
+            if len(starts) == 1:  # one start: exactly the single fit
+                return self._keep(self._fit_one(starts[0], points, sdf, bound), len(points))
+            # several: one batched fit, each start with its own recipe and schedule
+            fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
+                               lower_bound=bound, should_stop=self.stop_requested.is_set)
+            return self._keep(min(fits, key=lambda f: f.loss), len(points))  # ties: warm first
 
     def fit_first(self, warm_start: bool = True) -> Fit:
         """The first start of fit() alone (the warm one, else the mean code), leaving the others
         to fit_pending(): a live graph publishes this one before the restarts that are due. The
         two together give fit()'s result (to float rounding: tests/test_cold_restarts.py)."""
-        points, sdf, bound = self._fit_inputs()
-        if self.estimating:
-            return self._fit_placement(points, sdf, bound, warm_start)
-        first, *self._pending = self._starts(points, sdf, warm_start)
-        self._pending_samples = (points, sdf, bound)  # fit_pending's losses compare on these
-        return self._keep(self._fit_one(first, points, sdf, bound), len(points))
+        with self._cancellable():
+            points, sdf, bound = self._fit_inputs()
+            if self.estimating:
+                return self._fit_placement(points, sdf, bound, warm_start)
+            first, *pending = self._starts(points, sdf, warm_start)
+            fit = self._keep(self._fit_one(first, points, sdf, bound), len(points))
+            # fit_pending's losses compare on these samples
+            self._pending, self._pending_samples = pending, (points, sdf, bound)
+            return fit
 
     def _fit_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         if not self.patches:
@@ -306,7 +337,8 @@ class Reconstructor:
                  bound: np.ndarray | None) -> FitResult:
         return fit_latent(self.decoder, points, sdf, self.fit_config,
                           mean_latent=self.mean_latent,
-                          init_latent=start.latent if start.warm else None, lower_bound=bound)
+                          init_latent=start.latent if start.warm else None, lower_bound=bound,
+                          should_stop=self.stop_requested.is_set)
 
     def restarts_pending(self) -> bool:
         """Whether fit_first left starts (cold restarts, training codes) for fit_pending."""
@@ -316,16 +348,19 @@ class Reconstructor:
         """The starts fit_first left, in one batch, against its result: the new Fit if one of
         them reached a lower loss, else None (the first start's fit stands). Dropped when patches
         came in since fit_first (the losses would not compare; the next fit decides again)."""
-        starts, samples = self._pending, self._pending_samples
-        self._pending, self._pending_samples = [], ()
-        if not starts or self.last_fit is None or self.last_fit.num_touches != len(self.patches):
-            return None
-        points, sdf, bound = samples
-        fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config, lower_bound=bound)
-        best = min(fits, key=lambda f: f.loss)  # ties: the earlier start
-        if not best.loss < self.last_fit.result.loss:
-            return None
-        return self._keep(best, len(points))
+        with self._cancellable():
+            starts, samples = self._pending, self._pending_samples
+            self._pending, self._pending_samples = [], ()
+            if (not starts or self.last_fit is None
+                    or self.last_fit.num_touches != len(self.patches)):
+                return None
+            points, sdf, bound = samples
+            fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
+                               lower_bound=bound, should_stop=self.stop_requested.is_set)
+            best = min(fits, key=lambda f: f.loss)  # ties: the earlier start
+            if not best.loss < self.last_fit.result.loss:
+                return None
+            return self._keep(best, len(points))
 
     def _keep(self, result: FitResult, num_samples: int) -> Fit:
         self.latent = result.latent
@@ -363,13 +398,15 @@ class Reconstructor:
             starts += fresh
             self.searched_at = n
         contact = self.contact_points() if cfg.on_table and cfg.contact_weight > 0 else None
+        stop = self.stop_requested.is_set
         pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
-                             self.fit_config, lower_bound=bound, contact_points=contact)
+                             self.fit_config, lower_bound=bound, contact_points=contact,
+                             should_stop=stop)
         if pfit.searched and cfg.polish_iterations > 0:  # the survivors, warm, a while longer
             polished = fit_placement(self.decoder, points, sdf, self.up_normalised(),
                                      pfit.hypotheses, cfg, self.fit_config,
                                      iterations=cfg.polish_iterations, lower_bound=bound,
-                                     contact_points=contact)
+                                     contact_points=contact, should_stop=stop)
             pfit = dataclasses.replace(polished, iterations=pfit.iterations + polished.iterations,
                                        time_s=pfit.time_s + polished.time_s, searched=True)
         self.hypotheses, self.last_placement_fit = pfit.hypotheses, pfit
