@@ -38,7 +38,10 @@ def test_the_graph_touches_where_recon_suggests(ros_graph):
     ros_graph.wait_for_subscribers("/touchsdf/tactile")
     ros_graph.start("touchsdf_sim", "sim_node", namespace="/touchsdf",
                     params={"object": "mug:1003", "num_touches": TOUCHES, "rate_hz": 4.0,
-                            "wait_for_subscribers": 1, "strategy": "active"})
+                            "wait_for_subscribers": 1, "strategy": "active",
+                            # a fit of all touches, its mesh and ranking take 15-50 s on a CPU
+                            # without bf16 units (a restart longer): wait, do not fall back
+                            "suggest_timeout_s": 300.0})
     ros_graph.wait_until(lambda: any(r.num_touches == TOUCHES for r in recons.messages), 900,
                          f"a reconstruction from all {TOUCHES} touches")
 

@@ -26,8 +26,18 @@ def _patches(spec: str, count: int, seed: int = 0):
         yield dense[pick], normals[pick]
 
 
+# a shorter recipe than the shipped one (cold fits stop at 1000 iterations, warm at 100): what
+# is tested is which starts run and which wins, not how far each goes; a shipped cold restart
+# takes up to a minute on a CPU without bf16 units
+SHORT_FIT = {"max_iterations": 200, "max_iterations_warm": 60}
+
+
+def _config(**changes) -> ReconConfig:
+    return dataclasses.replace(ReconConfig.from_yaml(), fit_overrides=SHORT_FIT, **changes)
+
+
 def test_a_doubled_touch_count_brings_a_cold_fit_and_the_lower_loss_wins() -> None:
-    base = ReconConfig.from_yaml()
+    base = _config()
     recon = Reconstructor(dataclasses.replace(base, cold_restarts=True))
     recon.set_object(np.eye(4), 1.0)  # the normalised frame is the world here
     stuck = torch.full_like(recon.mean_latent, 0.5)  # far from any shape the touches show
@@ -55,11 +65,11 @@ def test_a_doubled_touch_count_brings_a_cold_fit_and_the_lower_loss_wins() -> No
 
 def test_a_staged_fit_reaches_the_one_batch_fit() -> None:
     """fit_first (published at once by a live graph) then fit_pending (the restarts that are
-    due) end where fit() does with all starts in one batch. Not bit for bit: the decoder runs in
-    bf16 and a batch of another size rounds otherwise, which 100+ iterations carry along
-    (measured: 0.35 % apart in loss at 4 touches), so: the same loss within 2 %, the same code
+    due) end where fit() does with all starts in one batch. Not bit for bit: a batch of another
+    size rounds otherwise (in bf16 above all), which 100+ iterations carry along (measured in
+    bf16: 0.35 % apart in loss at 4 touches), so: the same loss within 2 %, the same code
     within 5 % of its norm."""
-    one, staged = Reconstructor(ReconConfig.from_yaml()), Reconstructor(ReconConfig.from_yaml())
+    one, staged = Reconstructor(_config()), Reconstructor(_config())
     for recon in (one, staged):
         recon.set_object(np.eye(4), 1.0)
     for i, (points, normals) in enumerate(_patches("mug:1003", 4)):

@@ -4,12 +4,14 @@ The sim is driven touch by touch over its `touch` service, so the faulted run an
 uninterrupted run see the same touches (same seed) and the test knows exactly which touches
 happened while which node was down. Recovery rests on the topic contract (tactile and
 local_surface are transient local with a bounded history, touch ids remove duplicates) and on
-recon_node's session store on disk.
+recon_node's session store on disk. recon runs a short fit (tests/helpers/recon_quick.yaml):
+what is tested is which touches survive, and both runs fit alike.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from test_recon_node import session_messages
@@ -17,6 +19,8 @@ from test_recon_node import session_messages
 pytestmark = pytest.mark.integration
 
 OBJECT, SEED, TOUCHES = "mug:1003", 0, 20
+QUICK_RECON = {"config": str(Path(__file__).parent / "helpers" / "recon_quick.yaml"),
+               "suggest_touches": False}
 
 
 def _touch_until(graph, ns: str, count: int, done: list[int]) -> None:
@@ -40,7 +44,8 @@ def _wait_for_touches(graph, collector, count: int, timeout_s: float = 180) -> N
 def _start(graph, ns: str, exe: str):
     package = {"sim_node": "touchsdf_sim", "perception_node": "touchsdf_perception",
                "recon_node": "touchsdf_recon"}[exe]
-    params = {"object": OBJECT, "seed": SEED, "num_touches": 0} if exe == "sim_node" else {}
+    params = {"sim_node": {"object": OBJECT, "seed": SEED, "num_touches": 0},
+              "recon_node": QUICK_RECON}.get(exe, {})
     return graph.start(package, exe, namespace=ns, params=params, label=f"{ns[1:]}_{exe}")
 
 
@@ -134,7 +139,8 @@ def test_recon_recovers_from_its_session_store_alone_and_reset_clears_it(ros_gra
     info, patches = session_messages(5)
     info.header.stamp.sec = 1234  # the session's identity
     out = ros_graph.collector("/touchsdf/reconstruction", Reconstruction, t.RECONSTRUCTION_QOS)
-    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf")
+    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf",
+                            params=QUICK_RECON)
     obj_pub = ros_graph.node.create_publisher(ObjectInfo, "/touchsdf/object", t.OBJECT_QOS)
     patch_pub = ros_graph.node.create_publisher(LocalSurface, "/touchsdf/local_surface",
                                                 t.LOCAL_SURFACE_QOS)
@@ -146,7 +152,8 @@ def test_recon_recovers_from_its_session_store_alone_and_reset_clears_it(ros_gra
     ros_graph.node.destroy_publisher(patch_pub)  # no history left upstream
     recon.kill()
 
-    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf")
+    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf",
+                            params=QUICK_RECON)
     ros_graph.wait_until(lambda: "recovered 5 touches from the session store" in recon.log_text(),
                          120, "the restarted node to recover 5 touches")
     first = len(out.messages)
@@ -156,7 +163,8 @@ def test_recon_recovers_from_its_session_store_alone_and_reset_clears_it(ros_gra
     reply = ros_graph.call(Trigger, "/touchsdf/reset", Trigger.Request())
     assert reply.success and "5 in the session store" in reply.message, reply.message
     recon.kill()
-    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf")
+    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf",
+                            params=QUICK_RECON)
     ros_graph.wait_until(lambda: "object bottle:1002" in recon.log_text(), 120,
                          "the restarted node to see the object")
     assert "recovered" not in recon.log_text(), "reset must clear the stored session"

@@ -13,6 +13,7 @@
     rate_hz: 2.0
     strategy: random          # random | active (touch where recon's shape is least certain)
     suggest_timeout_s: 20.0   # active: wait this long for recon's suggestion, then touch at random
+                              # (a fit takes 15-50 s on a CPU without bf16 units: raise it there)
     max_attempts_per_touch: 10
     wait_for_subscribers: 1   # bringup sets 2 when it records
     frame_id: world

@@ -106,7 +106,8 @@ class SimNode(Node):
             "where its shape is least certain; random when none works)", read_only=True))
         p("suggest_timeout_s", 20.0, descriptor(
             "active: wait this long for a suggestion from the fit of every touch so far before "
-            "touching at random", lo=0.0, hi=600.0))
+            "touching at random (recon fits, meshes and ranks in a few seconds on a CPU with "
+            "bf16 units, 15-50 s without: raise it there)", lo=0.0, hi=600.0))
         p("publish_image", True, descriptor("also publish tactile/image for viewers"))
         p("output", "contact", descriptor(
             "contact: TactileContact on `tactile` (the contract); driver: only what a real "
