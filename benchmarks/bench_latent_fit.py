@@ -18,7 +18,10 @@ the warm update plus the cold start and the 3 best training codes as separate fi
 side with the same starts in one batched fit (latent_fit.fit_latents); same best loss expected.
 Precision (bf16: auto, precision.py): the cpu recipe's full fit and a 128^3 mesh in bf16 autocast
 and in float32, side by side, and which one `auto` picks on this CPU.
+Subnormal weights (decoder.freeze_for_inference): the float32 full fit and mesh with the trained
+weights' subnormals kept and flushed to zero, side by side: the same latent code, the time.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
+      [--skip-paper] [--only precision subnormals restarts placement decision]
 """
 
 from __future__ import annotations
@@ -75,6 +78,9 @@ def _stack(touches):
     return np.concatenate([t[0] for t in touches]), np.concatenate([t[1] for t in touches])
 
 
+BLOCKS = ("precision", "subnormals", "restarts", "placement", "decision")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=str(DEFAULT_MODEL))
@@ -83,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--skip-paper", action="store_true", help="skip the paper recipe")
+    parser.add_argument("--only", nargs="+", choices=BLOCKS, default=list(BLOCKS),
+                        help="run only these blocks after the cpu-recipe fits (default: all)")
     parser.add_argument("--placement-error", default="0.02,0.2,any,0",
                         help="told placement error of the estimate run (POS_M,SCALE,YAW,TILT)")
     args = parser.parse_args(argv)
@@ -127,11 +135,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cpu recipe vs paper recipe: {paper.time_s / t_cpu.time_s:.1f}x faster")
     print(f"goals: full fit {t_cpu.time_s:.2f} s (< 10 s), incremental {inc.time_s:.2f} s (< 2 s); "
           f"warm vs cold start {cold.time_s / inc.time_s:.1f}x faster")
-    bench_precision(decoder, cpu, pts, sdf, mean_latent, mesh_cfg)
-    bench_subnormals(args, cpu, pts, sdf, mean_latent, mesh_cfg)
-    bench_restarts(decoder, latents, cpu, more_pts, more_sdf, t_cpu.latent)
-    bench_placement(args, obj, touches)
-    bench_decision(args, touches)
+    blocks = {
+        "precision": lambda: bench_precision(decoder, cpu, pts, sdf, mean_latent, mesh_cfg),
+        "subnormals": lambda: bench_subnormals(args, cpu, pts, sdf, mean_latent, mesh_cfg),
+        "restarts": lambda: bench_restarts(decoder, latents, cpu, more_pts, more_sdf,
+                                           t_cpu.latent),
+        "placement": lambda: bench_placement(args, obj, touches),
+        "decision": lambda: bench_decision(args, touches),
+    }
+    for name in BLOCKS:
+        if name in args.only:
+            blocks[name]()
     return 0
 
 

@@ -1,6 +1,6 @@
 """With the shipped models, more touches give a better reconstruction of unseen objects:
 CD(5) > CD(10) > CD(20) in expectation over objects and seeds (TouchSDF's central claim), here
-over a camera, a mug and a bottle, and 20 touches beat 5 on each.
+over cameras, mugs and bottles, and 20 touches beat 5 within each of those categories.
 
 Single runs need not improve at every step (a touch can land where the shape was already right
 and pull the fit elsewhere), so the claim is checked on means.
@@ -11,17 +11,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-# about 7 minutes on a 2-core CPU without bf16 units (each checkpoint's fit is a cold restart
-# from 4 starts), a few on one with them; the claim over more objects and seeds is the results
-# tables' (docs/results.md, regenerated with every shipped model)
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]
+# 827 s on a 2-core CPU without bf16 units (each checkpoint's fit is a cold restart from 4
+# starts), a few minutes on one with them: its own timeout. One run per category is not enough
+# (camera:1000 seed 0 alone: CD 0.00101 / 0.00137 / 0.00104 at 5 / 10 / 20 touches).
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1800)]
 
 TOUCHES = (5, 10, 20)
-# unseen instances (>= 1000 are never trained on): one object per category (two each, 14 min
-# there, made CI's run too long)
-RUNS = {"camera": [("camera:1000", 0)],
-        "mug": [("mug:1000", 0)],
-        "bottle": [("bottle:1002", 0)]}
+# unseen instances (>= 1000 are never trained on): two objects and two seeds per category
+RUNS = {"camera": [("camera:1000", 0), ("camera:1002", 1)],
+        "mug": [("mug:1000", 0), ("mug:1002", 1)],
+        "bottle": [("bottle:1001", 1), ("bottle:1002", 0)]}
 
 
 def test_cd_falls_as_touches_grow_on_unseen_objects_of_three_categories():
