@@ -315,6 +315,21 @@ def ensure_bag_ground_truth(bag: Path) -> Path:
     return path.parent
 
 
+def touch_until(graph: RosGraph, ns: str, count: int, done: list[int],
+                max_attempts: int = 200) -> None:
+    """Call sim_node's touch service until ``count`` touches succeeded in all (``done``: their
+    ids, appended to): a session driven touch by touch, at the test's pace."""
+    from touchsdf_msgs.srv import Touch
+
+    attempts = 0
+    while len(done) < count:
+        attempts += 1
+        assert attempts <= max_attempts, f"only {len(done)} of {count} touches succeeded"
+        response = graph.call(Touch, f"{ns}/touch", Touch.Request(random=True), timeout_s=60)
+        if response.success:
+            done.append(response.contact.touch_id)
+
+
 def node_status(diagnostics: MessageCollector, node: str) -> dict[str, str]:
     """The latest diagnostics values of the node whose name ends with ``node`` (empty before
     its first)."""

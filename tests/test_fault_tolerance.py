@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 import pytest
+from ros_harness import touch_until
 from test_recon_node import session_messages
 
 pytestmark = pytest.mark.integration
@@ -24,16 +25,7 @@ QUICK_RECON = {"config": str(Path(__file__).parent / "helpers" / "recon_quick.ya
 
 
 def _touch_until(graph, ns: str, count: int, done: list[int]) -> None:
-    """Call the sim's touch service until `count` touches succeeded in all (done: their ids)."""
-    from touchsdf_msgs.srv import Touch
-
-    attempts = 0
-    while len(done) < count:
-        attempts += 1
-        assert attempts < 10 * TOUCHES, f"only {len(done)} of {count} touches succeeded"
-        response = graph.call(Touch, f"{ns}/touch", Touch.Request(random=True), timeout_s=60)
-        if response.success:
-            done.append(response.contact.touch_id)
+    touch_until(graph, ns, count, done, max_attempts=10 * TOUCHES - 1)
 
 
 def _wait_for_touches(graph, collector, count: int, timeout_s: float = 180) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,8 +54,11 @@ def recon(ros_graph):
     from touchsdf_common.cache import cache_root
 
     # the ground truth comes from this test process's SimSession cache: allow it explicitly
+    # a short fit (tests/helpers/recon_quick.yaml): what is tested is the node's interface,
+    # services and bad input; what the shipped fit reconstructs is test_graph_end_to_end's
+    quick = Path(__file__).parent / "helpers" / "recon_quick.yaml"
     ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf",
-                    params={"ground_truth_roots": [str(cache_root())]})
+                    params={"ground_truth_roots": [str(cache_root())], "config": str(quick)})
     obj_pub = ros_graph.node.create_publisher(ObjectInfo, "/touchsdf/object", t.OBJECT_QOS)
     patch_pub = ros_graph.node.create_publisher(LocalSurface, "/touchsdf/local_surface",
                                                 t.LOCAL_SURFACE_QOS)
