@@ -171,10 +171,10 @@ def bench_subnormals(args, cpu, pts, sdf, mean_latent, mesh_cfg) -> None:
     """The float32 fit and mesh with the trained weights' subnormals kept vs flushed to zero
     (freeze_for_inference flushes them: bit-identical results, faster products on CPUs)."""
     runs = {}
-    for flush in (False, True):
+    fp32 = replace(cpu, bf16=False)
+    for flush in (False, True):  # a fresh copy each: freezing flushes in place
         decoder, _ = load_decoder(args.model)
         decoder = freeze_for_inference(decoder, flush_subnormals=flush)
-        fp32 = replace(cpu, bf16=False)
         res = fit_latent(decoder, pts, sdf, fp32, mean_latent=mean_latent)
         mesh = mesh_decoder(decoder, res.latent, replace(mesh_cfg, bf16=False))
         runs[flush] = (res, mesh)

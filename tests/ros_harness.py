@@ -28,6 +28,10 @@ DOMAIN_RANGE = range(101, 230)  # valid ROS_DOMAIN_IDs for DDS port mapping, cle
 LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "touchsdf-ros-domains"
 
 
+# recon_node parameters for tests of behaviour other than what the shipped fit reconstructs
+QUICK_RECON = {"config": str(Path(__file__).parent / "helpers" / "recon_quick.yaml")}
+
+
 def executable(package: str, name: str) -> Path:
     """Path of an installed executable, where `ros2 run` looks on a full ROS install."""
     path = INSTALL / package / "lib" / package / name

@@ -13,6 +13,7 @@ from touchsdf_recon.decoder import (
     PositionalEncoding,
     flush_subnormals_,
     freeze_for_inference,
+    subnormal_mask,
 )
 from touchsdf_recon.losses import clamped_l1, latent_regulariser
 from touchsdf_recon.model_io import load_decoder, load_latents, save_model
@@ -124,10 +125,9 @@ def test_freezing_flushes_subnormal_weights_and_keeps_outputs_exact():
 
 def test_the_shipped_decoder_has_no_subnormal_weights_once_frozen():
     decoder, _ = load_decoder(CONFIG_DIR.parent / "models" / "deepsdf_cpu")
-    tiny = torch.finfo(torch.float32).tiny
-    had = sum(int(((p != 0) & (p.abs() < tiny)).sum()) for p in decoder.parameters())
+    had = sum(int(subnormal_mask(p).sum()) for p in decoder.parameters())
     frozen = freeze_for_inference(decoder)
-    left = sum(int(((p != 0) & (p.abs() < tiny)).sum()) for p in frozen.parameters())
+    left = sum(int(subnormal_mask(p).sum()) for p in frozen.parameters())
     assert left == 0, f"{left} subnormal weights left after freezing (had {had} before)"
 
 

@@ -11,17 +11,16 @@ what is tested is which touches survive, and both runs fit alike.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
+import ros_harness
 from ros_harness import touch_until
 from test_recon_node import session_messages
 
 pytestmark = pytest.mark.integration
 
 OBJECT, SEED, TOUCHES = "mug:1003", 0, 20
-QUICK_RECON = {"config": str(Path(__file__).parent / "helpers" / "recon_quick.yaml"),
-               "suggest_touches": False}
+QUICK_RECON = {**ros_harness.QUICK_RECON, "suggest_touches": False}
 
 
 def _touch_until(graph, ns: str, count: int, done: list[int]) -> None:

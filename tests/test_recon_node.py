@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -51,14 +50,14 @@ def recon(ros_graph):
     from touchsdf_msgs.msg import LocalSurface, ObjectInfo, Reconstruction
 
     out = ros_graph.collector("/touchsdf/reconstruction", Reconstruction, t.RECONSTRUCTION_QOS)
+    from ros_harness import QUICK_RECON
     from touchsdf_common.cache import cache_root
 
-    # the ground truth comes from this test process's SimSession cache: allow it explicitly
+    # the ground truth comes from this test process's SimSession cache: allow it explicitly;
     # a short fit (tests/helpers/recon_quick.yaml): what is tested is the node's interface,
     # services and bad input; what the shipped fit reconstructs is test_graph_end_to_end's
-    quick = Path(__file__).parent / "helpers" / "recon_quick.yaml"
     ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf",
-                    params={"ground_truth_roots": [str(cache_root())], "config": str(quick)})
+                    params={"ground_truth_roots": [str(cache_root())], **QUICK_RECON})
     obj_pub = ros_graph.node.create_publisher(ObjectInfo, "/touchsdf/object", t.OBJECT_QOS)
     patch_pub = ros_graph.node.create_publisher(LocalSurface, "/touchsdf/local_surface",
                                                 t.LOCAL_SURFACE_QOS)

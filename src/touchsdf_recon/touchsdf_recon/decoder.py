@@ -214,20 +214,24 @@ class Decoder(nn.Module):
         return torch.tanh(out) if cfg.output_tanh else out
 
 
+def subnormal_mask(tensor: torch.Tensor) -> torch.Tensor:
+    """Where a floating-point tensor holds subnormal values (0 < |x| < finfo.tiny)."""
+    return (tensor != 0) & (tensor.abs() < torch.finfo(tensor.dtype).tiny)
+
+
 def flush_subnormals_(tensor: torch.Tensor) -> int:
     """Set the tensor's subnormal entries (0 < |x| < 1.2e-38 in float32) to 0; how many.
 
-    Training leaves some weights decayed into that range (the shipped decoder: about 1900 of
-    its 0.4 M). On CPUs that compute float32 without bf16 units, a matrix product whose
+    Training leaves some weights decayed into that range (the shipped decoder: 1914 of its
+    0.4 M). On CPUs that compute float32 without bf16 units, a matrix product whose
     operand holds subnormals runs far slower: 205 ms instead of 9.6 ms for a 2048 x 256 by
-    256 x 256 product in the backward pass (benchmarks/bench_latent_fit.py, "subnormal").
+    256 x 256 product in the backward pass (benchmarks/bench_latent_fit.py, block "subnormals").
     Their products with activations of order 1 lie far below float32's rounding of any
     sum they join, so zeroing them leaves every output as it was.
     """
     if not tensor.is_floating_point():
         return 0
-    tiny = torch.finfo(tensor.dtype).tiny
-    subnormal = (tensor != 0) & (tensor.abs() < tiny)
+    subnormal = subnormal_mask(tensor)
     count = int(subnormal.sum())
     if count:
         with torch.no_grad():
