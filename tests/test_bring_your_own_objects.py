@@ -94,11 +94,17 @@ def test_a_folder_of_meshes_becomes_a_prior_the_tools_use(tmp_path, one_thread, 
     assert metrics["chamfer_floor_30k"] < metrics["chamfer_distance_30k"]
     assert metrics["object"] == f"file:{meshes / 'mug.obj'}@up=z,category=mug"
     # mesh.obj is the normalised mesh taken back to the file's own frame (Z up, its size, place)
-    to_source = load_object(metrics["object"]).to_source  # as reconstruct_object loads it
+    loaded = load_object(metrics["object"])  # as reconstruct_object loads it
+    to_source = loaded.to_source
     normalised = trimesh.load(out / "mesh_normalised.obj", force="mesh", process=False)
     in_file = trimesh.load(out / "mesh.obj", force="mesh", process=False)
     np.testing.assert_allclose(in_file.vertices, normalised.vertices @ to_source[:3, :3].T
                                + to_source[:3, 3], atol=1e-6)
+    # to_source itself: the normalised ground truth taken back lands on the file's mug (5 mm: the
+    # loader's watertight rebuild grows this mug 3 mm). Not the reconstruction's bounds: what a
+    # 20-epoch prior of two objects makes of 4 touches depends on the CPU's float rounding in
+    # training (CI once: a floater to y = 0.19 m, CD30k 0.0086; here 0.0006)
     truth = trimesh.load(meshes / "mug.obj", force="mesh")
-    assert np.allclose(in_file.bounds.mean(axis=0), truth.bounds.mean(axis=0), atol=0.05), \
-        "the reconstruction is not where the file has the mug"
+    truth_back = loaded.vertices @ to_source[:3, :3].T + to_source[:3, 3]
+    np.testing.assert_allclose(np.stack([truth_back.min(0), truth_back.max(0)]), truth.bounds,
+                               atol=5e-3, err_msg="to_source does not take the mug back")

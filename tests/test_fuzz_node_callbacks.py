@@ -116,7 +116,9 @@ def recon(ros):
     from touchsdf_recon.recon_node import ReconNode
 
     node = ReconNode()
-    node.stop()  # the fit thread ends; the callbacks still queue
+    # the fit thread ends, the callbacks still queue; not node.stop(), which also refuses
+    # every later fit (Reconstructor.request_stop) that these tests run by hand
+    assert node.session.worker.stop(timeout_s=30.0), "recon_node's fit worker did not end"
     yield from _built(node)
 
 
