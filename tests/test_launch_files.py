@@ -193,8 +193,9 @@ def declared_defaults(package: str, executable: str) -> dict[str, Any]:
     """The defaults the executable's node declares (read from its source, not run)."""
     (entry,) = [e for e in entry_points(group="console_scripts")
                 if e.name == executable and e.value.startswith(package + ".")]
-    spec = importlib.util.find_spec(entry.value.split(":")[0])
-    assert spec is not None and spec.origin, f"{entry.value}: module not found"
+    module = entry.load().module  # executables.py's entry_point names the node's module
+    spec = importlib.util.find_spec(module)
+    assert spec is not None and spec.origin, f"{entry.value}: module {module} not found"
     tree = ast.parse(Path(spec.origin).read_text())
     aliases = {t.id for node in ast.walk(tree) if isinstance(node, ast.Assign)
                and isinstance(node.value, ast.Attribute) and node.value.attr == "declare_parameter"

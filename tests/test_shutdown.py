@@ -248,6 +248,22 @@ def test_recon_node_exits_0_while_fitting(ros_graph, sig):
     interrupt(recon, sig, timeout_s=45)  # a fit may be running: stop() waits for it
 
 
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: s.name)
+def test_recon_node_exits_0_while_still_importing(ros_graph, sig):
+    """A stop while the node still imports torch (bringup stops a graph whenever asked: CI once
+    found a KeyboardInterrupt traceback from inside that import in bringup's recon.log) ends it
+    with exit code 0 and one line (touchsdf_common.cli.entry_point)."""
+    recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf")
+    deadline = time.monotonic() + 60
+    while not maps(recon.pid, "libtorch_cpu"):  # torch is loading: the import has some way to go
+        assert recon.alive() and time.monotonic() < deadline, (
+            f"recon_node never loaded torch\n{recon.log_text()[-3000:]}")
+        time.sleep(0.005)
+    interrupt(recon, sig, timeout_s=30)
+    assert f"{sig.name} while starting" in recon.log_text(), (
+        f"the signal did not come while recon_node was importing\n{recon.log_text()[-3000:]}")
+
+
 # ------------------------------------------------------------------------------------ bags
 def _recording(ros_graph, bag: Path, n: int):
     """A bag_record recording n contacts (each acknowledged by the recorder)."""

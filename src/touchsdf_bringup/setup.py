@@ -35,14 +35,14 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "bag_record = touchsdf_bringup.bag_record:main",
-            "bag_play = touchsdf_bringup.bag_play:main",
-            "bringup = touchsdf_bringup.bringup:main",
-            "reconstruct_object = touchsdf_bringup.reconstruct_object:main",
-            "evaluate = touchsdf_bringup.evaluate:main",
-            "latent_projection = touchsdf_bringup.latent_projection:main",
-            "load_test = touchsdf_bringup.load_test:main",
-            "real_objects = touchsdf_bringup.real_objects:main",
+            "bag_record = touchsdf_bringup.executables:bag_record",
+            "bag_play = touchsdf_bringup.executables:bag_play",
+            "bringup = touchsdf_bringup.executables:bringup",
+            "reconstruct_object = touchsdf_bringup.executables:reconstruct_object",
+            "evaluate = touchsdf_bringup.executables:evaluate",
+            "latent_projection = touchsdf_bringup.executables:latent_projection",
+            "load_test = touchsdf_bringup.executables:load_test",
+            "real_objects = touchsdf_bringup.executables:real_objects",
         ],
     },
 )

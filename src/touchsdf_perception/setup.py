@@ -35,10 +35,10 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "perception_node = touchsdf_perception.perception_node:main",
-            "tactile_bridge = touchsdf_perception.tactile_bridge_node:main",
-            "train_touch_cnn = touchsdf_perception.train_touch_cnn:main",
-            "evaluate_patches = touchsdf_perception.evaluate_patches:main",
+            "perception_node = touchsdf_perception.executables:perception_node",
+            "tactile_bridge = touchsdf_perception.executables:tactile_bridge",
+            "train_touch_cnn = touchsdf_perception.executables:train_touch_cnn",
+            "evaluate_patches = touchsdf_perception.executables:evaluate_patches",
         ],
     },
 )

@@ -35,9 +35,9 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "recon_node = touchsdf_recon.recon_node:main",
-            "make_sdf_dataset = touchsdf_recon.sdf_data:main",
-            "train_deepsdf = touchsdf_recon.train_deepsdf:main",
+            "recon_node = touchsdf_recon.executables:recon_node",
+            "make_sdf_dataset = touchsdf_recon.executables:make_sdf_dataset",
+            "train_deepsdf = touchsdf_recon.executables:train_deepsdf",
         ],
     },
 )

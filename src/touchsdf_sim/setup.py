@@ -35,8 +35,8 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "sim_node = touchsdf_sim.sim_node:main",
-            "collect_touch_dataset = touchsdf_sim.collect_touch_dataset:main",
+            "sim_node = touchsdf_sim.executables:sim_node",
+            "collect_touch_dataset = touchsdf_sim.executables:collect_touch_dataset",
         ],
     },
 )
