@@ -90,6 +90,7 @@ def test_a_folder_of_meshes_becomes_a_prior_the_tools_use(tmp_path, one_thread, 
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["deepsdf_model"] == str(experiment), "the new prior was not used"
+    assert metrics["fit_precision"] == "float32", "the model card's latent_fit bf16: false"
     assert metrics["touches_used"] == 4 and np.isfinite(metrics["chamfer_distance_30k"])
     assert metrics["chamfer_floor_30k"] < metrics["chamfer_distance_30k"]
     assert metrics["object"] == f"file:{meshes / 'mug.obj'}@up=z,category=mug"

@@ -123,6 +123,9 @@ def test_evaluate_rotations_category_models_and_gallery(tmp_path, fast_recon_con
     assert sorted((r["rotation_axis"], float(r["rotation_deg"]), int(r["touches"])) for r in rows) \
         == [("none", 0.0, 1), ("none", 0.0, 2), ("x", 10.0, 1), ("x", 10.0, 2)]
     assert {r["deepsdf_model"] for r in rows} == {str(tmp_path / "deepsdf_bottle")}
+    from touchsdf_recon.precision import precision_label  # what recon.yaml's bf16: auto runs here
+    assert {(r["fit_precision"], r["mesh_precision"]) for r in rows} == {
+        (precision_label("auto"), precision_label("auto"))}, "rows must say the fit's precision"
     assert sorted(p.name for p in (out / "runs").glob("*.json")) == [
         "bottle_1000__seed0.json", "bottle_1000__seed0__rotx10.json"]
     summary = (out / "summary.md").read_text()

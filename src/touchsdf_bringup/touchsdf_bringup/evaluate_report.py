@@ -66,6 +66,8 @@ def rows_of(run: dict) -> list[dict]:
                "rotation_axis": run.get("rotation_axis", "none"),
                "rotation_deg": run.get("rotation_deg", 0.0),
                "deepsdf_model": run.get("deepsdf_model", ""),
+               "fit_precision": run.get("fit_precision", ""),
+               "mesh_precision": run.get("mesh_precision", ""),
                "cnn_model": run.get("cnn_model", ""),
                "placement": run.get("placement", "known"),
                "placement_error": run.get("placement_error", "none"),

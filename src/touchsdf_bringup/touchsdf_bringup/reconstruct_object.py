@@ -101,6 +101,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     from touchsdf_perception.touch_cnn import shipped_model_dir
     from touchsdf_recon.meshing import normalised_vertices, transform_vertices
     from touchsdf_recon.metrics import mesh_metrics
+    from touchsdf_recon.precision import precision_label
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.session import SimSession, skip_cause
     from touchsdf_sim.touch import STRATEGIES
@@ -247,6 +248,10 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         "placement": recon_config.placement.mode, "placement_error": placement_error.label(),
         **told, **placement_metrics(),
         "deepsdf_model": str(recon_config.resolved_model_dir()),
+        # what the fit and the final mesh ran in here: bf16 and float32 results differ by
+        # rounding, and a chain of fits carries it along (docs/benchmarks.md, "Precision")
+        "fit_precision": precision_label(recon.fit_config.bf16),
+        "mesh_precision": precision_label(recon_config.final_meshing.bf16),
         "cnn_model": str(model_dir or shipped_model_dir()) if mode == "cnn" else "",
         "accessible_only": accessible_only, "touches_requested": touches,
         "touches_used": len(recon.patches), "attempts": attempts, "skipped": skipped,
