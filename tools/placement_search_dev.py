@@ -13,7 +13,9 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
         --placement '{"code_starts": "mean", "offset_steps": 1, "polish_iterations": 0}'
     python tools/placement_search_dev.py fit truth --seed 0 --from-truth \\
         --placement '{"yaw_known": true, "scale_hypotheses": [1.0], "polish_iterations": 0}'
+    python tools/placement_search_dev.py fit chain_5_10 --seed 0 --checkpoints 5 10  # 5, 10, 20
     python tools/placement_search_dev.py compare mean_code shipped     # over every draw fitted
+    python tools/placement_search_dev.py compare shipped --known known_fp32  # vs a reference
 
 Files go to runs/placement_search_dev/ (gitignored). Seed 0's known-placement reference is
 docs/results/placement_known.csv; other seeds need `fit known` first.
@@ -91,7 +93,7 @@ def _fit_one(job: tuple[Path, dict, bool, str, int]) -> dict:
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 
-    path, placement, from_truth, error, seed = job
+    path, placement, from_truth, error, seed, checkpoints = job
     with open(path, "rb") as fh:
         d = pickle.load(fh)
     config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
@@ -106,11 +108,13 @@ def _fit_one(job: tuple[Path, dict, bool, str, int]) -> dict:
             else told_placement(d["truth_pose"], d["truth_scale"], PlacementError.parse(error),
                                 seed, d["spec"], 0.0))
     recon.set_object(*told)
-    for touch_id, points, normals, offsets in d["patches"]:
-        recon.add_patch(touch_id, points, normals, offsets)
     t0 = time.perf_counter()
+    for count, (touch_id, points, normals, offsets) in enumerate(d["patches"], start=1):
+        recon.add_patch(touch_id, points, normals, offsets)
+        if count in checkpoints and count < len(d["patches"]):  # the chain before the last
+            recon.fit()
     fit = recon.fit()
-    fit_s = time.perf_counter() - t0
+    fit_s = time.perf_counter() - t0  # the whole chain
     mesh = recon.mesh(final=True)
     vertices = normalised_vertices(recon.to_world(mesh.vertices), d["truth_pose"],
                                    d["truth_scale"])
@@ -120,14 +124,17 @@ def _fit_one(job: tuple[Path, dict, bool, str, int]) -> dict:
             **placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])}
 
 
-def _known(seed: int) -> dict[str, float]:
-    if seed == 0:
+def _known(seed: int, reference: str = "known") -> dict[str, float]:
+    """CD30k of the known-placement fits: tag ``reference`` of this tool (seed 0's plain
+    'known' is the committed docs/results/placement_known.csv, which ran in bf16 on AMX: fit a
+    reference here to compare at this machine's precision)."""
+    if seed == 0 and reference == "known":
         with open(ROOT / "docs" / "results" / "placement_known.csv") as fh:
             return {r["object"]: float(r["chamfer_distance_30k"]) for r in csv.DictReader(fh)}
-    path = OUT / f"known_s{seed}.json"
+    path = OUT / f"{reference}_s{seed}.json"
     if not path.is_file():
-        raise FileNotFoundError(f"{path} missing: run `fit known --seed {seed} --placement "
-                                "'{\"mode\": \"known\"}'` first")
+        raise FileNotFoundError(f"{path} missing: run `fit {reference} --seed {seed} "
+                                "--placement '{\"mode\": \"known\"}'` first")
     return {r["object"]: r["cd30k"] for r in json.loads(path.read_text())}
 
 
@@ -135,14 +142,14 @@ def _is_procedural(spec: str) -> bool:
     return spec.split(":")[1].isdigit()
 
 
-def compare(tags: list[str]) -> None:
+def compare(tags: list[str], reference: str = "known") -> None:
     print("| variant | split | runs | ratio of mean CD30k | median ratio | F@1% | fit (s) |")
     print("|---|---|---|---|---|---|---|")
     for tag in tags:
         rows = []
         for path in sorted(OUT.glob(f"{tag}_s*.json")):
             seed = int(path.stem.rsplit("_s", 1)[1])
-            known = _known(seed)
+            known = _known(seed, reference)
             rows += [(r, known[r["object"]]) for r in json.loads(path.read_text())]
         for split, keep in (("procedural", True), ("real", False)):
             rs = [(r, k) for r, k in rows if _is_procedural(r["object"]) == keep]
@@ -167,12 +174,17 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("tag")
     f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     f.add_argument("--from-truth", action="store_true", help="told = the true placement")
+    f.add_argument("--checkpoints", type=int, nargs="*", default=[],
+                   help="touch counts fitted before the last (a chain, as in evaluate --touches "
+                   "or a live graph whose fits land at these counts); default: one fit")
     k = sub.add_parser("compare", help="table of fitted variants over every draw")
     k.add_argument("tags", nargs="+")
+    k.add_argument("--known", default="known", metavar="TAG",
+                   help="the known-placement reference, a fitted tag (default: known)")
     args = parser.parse_args(argv)
     try:
         if args.command == "compare":
-            compare(args.tags)
+            compare(args.tags, args.known)
             return 0
         if args.command == "collect":
             with ProcessPoolExecutor(args.workers) as pool:
@@ -185,16 +197,19 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             raise FileNotFoundError(f"no touches for {missing[0]} (run collect --seed "
                                     f"{args.seed} --error {args.error})")
+        rows = []
         with ProcessPoolExecutor(args.workers) as pool:
-            rows = list(pool.map(_fit_one, [(p, placement, args.from_truth, args.error,
-                                             args.seed) for p in paths]))
+            for r in pool.map(_fit_one, [(p, placement, args.from_truth, args.error, args.seed,
+                                          set(args.checkpoints)) for p in paths]):
+                rows.append(r)  # printed as they come, in order: a stopped run shows its rows
+                print(f"{r['object']:24s} CD30k {r['cd30k']:.5f} F@1% {r['f1']:.2f} loss "
+                      f"{r['loss_m'] * 1e6:6.1f} um centre "
+                      f"{r['placement_position_error_mm']:5.1f} mm "
+                      f"size {r['placement_scale_error_pct']:6.1f} % "
+                      f"yaw {r['placement_yaw_error_deg']:4.0f} deg, {r['fit_s']:.1f} s",
+                      flush=True)
         OUT.mkdir(parents=True, exist_ok=True)
         (OUT / f"{args.tag}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
-        for r in rows:
-            print(f"{r['object']:24s} CD30k {r['cd30k']:.5f} F@1% {r['f1']:.2f} loss "
-                  f"{r['loss_m'] * 1e6:6.1f} um centre {r['placement_position_error_mm']:5.1f} mm "
-                  f"size {r['placement_scale_error_pct']:6.1f} % "
-                  f"yaw {r['placement_yaw_error_deg']:4.0f} deg, {r['fit_s']:.1f} s")
         return 0
     except (FileNotFoundError, ValueError, json.JSONDecodeError) as err:
         print(f"placement_search_dev: error: {err}", file=sys.stderr)
