@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import importlib
+import os
 import re
+import signal
+import subprocess
+import sys
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -34,9 +39,61 @@ def test_every_declared_executable_is_installed_where_ros2_run_looks(package):
     for exe, target in declared_executables(package).items():
         installed = ROOT / "install" / package / "lib" / package / exe
         assert installed.is_file(), f"{installed} missing (declared as {target}); run make setup"
-        module = target.split(":")[0]
-        source = ROOT / "src" / package / (module.replace(".", "/") + ".py")
-        assert source.is_file(), f"executable {exe} points at {module}, which has no {source}"
+        module, name = target.split(":")
+        assert module == f"{package}.executables", (
+            f"{exe} = {target}: every executable goes through its package's executables.py "
+            "(touchsdf_common.cli.entry_point: quiet on a signal during the import)")
+        code = getattr(importlib.import_module(module), name).module
+        source = ROOT / "src" / package / (code.replace(".", "/") + ".py")
+        assert source.is_file(), f"executable {exe} points at {code}, which has no {source}"
+        assert "\ndef main(" in source.read_text(), f"{source} has no main() for {exe}"
+
+
+SLOW_IMPORT = """import pathlib, sys, time
+pathlib.Path(sys.argv[1]).write_text("importing")
+time.sleep(60)
+def main():
+    return 0
+"""
+
+
+@pytest.mark.parametrize("sig", (signal.SIGINT, signal.SIGTERM), ids=lambda s: s.name)
+def test_an_executable_stopped_while_importing_exits_0_with_one_line(tmp_path, sig):
+    """cli.entry_point: a stop signal during the import (seconds for a node: torch, rclpy) ends
+    the process with 0 and one line, not a KeyboardInterrupt traceback or death by signal."""
+    (tmp_path / "slow_module.py").write_text(SLOW_IMPORT)
+    marker = tmp_path / "marker"
+    run = ("import sys; from touchsdf_common.cli import entry_point; "
+           "sys.exit(entry_point('slow_module', 'slow_tool')())")
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{os.environ.get('PYTHONPATH', '')}"}
+    proc = subprocess.Popen([sys.executable, "-c", run, str(marker)], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 30
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.01)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, f"exit {proc.returncode} after {sig.name}: {err}"
+    assert err.strip() == f"slow_tool: {sig.name} while starting; stopped before it began", err
+
+
+def test_an_executable_runs_its_main_under_the_handlers_it_found(tmp_path):
+    """Once imported, main() runs with the signal handlers there were before (its own, e.g.
+    spin_node's or @interruptible's, are installed by main itself) and its code is returned."""
+    (tmp_path / "quick_module.py").write_text(
+        "import signal\n"
+        "def main():\n"
+        "    return 7 if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL else 1\n")
+    run = ("import sys; from touchsdf_common.cli import entry_point; "
+           "sys.exit(entry_point('quick_module', 'quick_tool')())")
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{os.environ.get('PYTHONPATH', '')}"}
+    done = subprocess.run([sys.executable, "-c", run], env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 7, f"exit {done.returncode}: {done.stderr}"
 
 
 def test_harness_kills_and_reaps_a_process_that_ignores_signals(ros_graph, tmp_path):
@@ -66,8 +123,6 @@ def test_harness_reports_a_dead_process_while_waiting(ros_graph, tmp_path):
 
 def test_env_sh_puts_every_executable_on_path_once():
     """The README's commands run as typed after `source env.sh` (twice is harmless)."""
-    import subprocess
-
     names = [n for p in PYTHON_PACKAGES for n in declared_executables(p)]
     script = ("source env.sh && source env.sh && "
               + " && ".join(f"command -v {n}" for n in names)
