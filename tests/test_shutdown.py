@@ -255,7 +255,9 @@ def test_recon_node_exits_0_while_still_importing(ros_graph, sig):
     with exit code 0 and one line (touchsdf_common.cli.entry_point)."""
     recon = ros_graph.start("touchsdf_recon", "recon_node", namespace="/touchsdf")
     deadline = time.monotonic() + 60
-    while not maps(recon.pid, "libtorch_cpu"):  # torch is loading: the import has some way to go
+    # torch is loading: the import has some way to go (polled every 5 ms, not wait_for's 50 ms,
+    # so that the signal surely comes before the import ends)
+    while not maps(recon.pid, "libtorch_cpu"):
         assert recon.alive() and time.monotonic() < deadline, (
             f"recon_node never loaded torch\n{recon.log_text()[-3000:]}")
         time.sleep(0.005)

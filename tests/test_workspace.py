@@ -49,6 +49,15 @@ def test_every_declared_executable_is_installed_where_ros2_run_looks(package):
         assert "\ndef main(" in source.read_text(), f"{source} has no main() for {exe}"
 
 
+def _entry_point_command(folder: Path, module: str, prog: str) -> tuple[list[str], dict]:
+    """argv and environment of a process that runs cli.entry_point(module, prog) as a
+    console script does, with ``folder`` (where the module is) on the path."""
+    run = (f"import sys; from touchsdf_common.cli import entry_point; "
+           f"sys.exit(entry_point({module!r}, {prog!r})())")
+    env = {**os.environ, "PYTHONPATH": f"{folder}:{os.environ.get('PYTHONPATH', '')}"}
+    return [sys.executable, "-c", run], env
+
+
 SLOW_IMPORT = """import pathlib, sys, time
 pathlib.Path(sys.argv[1]).write_text("importing")
 time.sleep(60)
@@ -63,10 +72,8 @@ def test_an_executable_stopped_while_importing_exits_0_with_one_line(tmp_path, s
     the process with 0 and one line, not a KeyboardInterrupt traceback or death by signal."""
     (tmp_path / "slow_module.py").write_text(SLOW_IMPORT)
     marker = tmp_path / "marker"
-    run = ("import sys; from touchsdf_common.cli import entry_point; "
-           "sys.exit(entry_point('slow_module', 'slow_tool')())")
-    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{os.environ.get('PYTHONPATH', '')}"}
-    proc = subprocess.Popen([sys.executable, "-c", run, str(marker)], env=env, text=True,
+    argv, env = _entry_point_command(tmp_path, "slow_module", "slow_tool")
+    proc = subprocess.Popen([*argv, str(marker)], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 30
@@ -88,11 +95,8 @@ def test_an_executable_runs_its_main_under_the_handlers_it_found(tmp_path):
         "import signal\n"
         "def main():\n"
         "    return 7 if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL else 1\n")
-    run = ("import sys; from touchsdf_common.cli import entry_point; "
-           "sys.exit(entry_point('quick_module', 'quick_tool')())")
-    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{os.environ.get('PYTHONPATH', '')}"}
-    done = subprocess.run([sys.executable, "-c", run], env=env, capture_output=True, text=True,
-                          timeout=60)
+    argv, env = _entry_point_command(tmp_path, "quick_module", "quick_tool")
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 7, f"exit {done.returncode}: {done.stderr}"
 
 

@@ -84,7 +84,7 @@ def _collect_one(job: tuple[str, str, int]) -> str:
     return f"{spec}: {len(patches)} touches"
 
 
-def _fit_one(job: tuple[Path, dict, bool, str, int]) -> dict:
+def _fit_one(job: tuple[Path, dict, bool, str, int, set[int]]) -> dict:
     import torch
 
     torch.set_num_threads(1)
