@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -17,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 REQUIRED_MODULES = ("rclpy", "sensor_msgs.msg", "ament_index_python.packages", "touchsdf_msgs.msg",
                     "touchsdf_msgs_py", "touchsdf_common", "touchsdf_objects", "touchsdf_sim",
                     "touchsdf_perception", "touchsdf_recon", "touchsdf_bringup")
+TEARDOWN_S = 45.0  # of a test's timeout, kept for ending its processes and reporting
 SETUP_HINT = "run `make setup` once, then `source env.sh` in this shell (or use `make test`)"
 
 
@@ -69,6 +71,21 @@ def pytest_runtest_makereport(item, call):
     outcome = yield
     report = outcome.get_result()
     setattr(item, f"report_{report.when}", report)
+
+
+@pytest.fixture(autouse=True)
+def _waits_end_before_the_test_timeout(request):
+    """ros_harness waits give up TEARDOWN_S before pytest-timeout would end the test, so a wait
+    that cannot succeed fails with its message and the logs, and teardown still has time."""
+    import ros_harness
+
+    marker = request.node.get_closest_marker("timeout")
+    timeout_s = float(marker.args[0]) if marker and marker.args else float(
+        request.config.getoption("timeout", None) or request.config.getini("timeout") or 0)
+    ros_harness.TEST_DEADLINE = (time.monotonic() + timeout_s - TEARDOWN_S) if timeout_s > 0 \
+        else None
+    yield
+    ros_harness.TEST_DEADLINE = None
 
 
 @pytest.fixture

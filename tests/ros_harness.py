@@ -28,6 +28,11 @@ DOMAIN_RANGE = range(101, 230)  # valid ROS_DOMAIN_IDs for DDS port mapping, cle
 LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "touchsdf-ros-domains"
 
 
+# Monotonic time by which every wait must have given up, so that a wait that cannot succeed fails
+# with its own message and the nodes' logs rather than pytest-timeout's bare stacks (conftest sets
+# it per test from the test's timeout, less teardown's share).
+TEST_DEADLINE: float | None = None
+
 # recon_node parameters for tests of behaviour other than what the shipped fit reconstructs
 QUICK_RECON = {"config": str(Path(__file__).parent / "helpers" / "recon_quick.yaml")}
 
@@ -206,8 +211,12 @@ class RosGraph:
 
     # ----------------------------------------------------------------------------- waiting
     def wait_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-        """Poll condition until true; on timeout fail with what was awaited and the logs."""
-        deadline = time.monotonic() + timeout_s
+        """Poll condition until true; on timeout (or at the test's TEST_DEADLINE, whichever comes
+        first) fail with what was awaited and the logs."""
+        started = time.monotonic()
+        deadline = started + timeout_s
+        if TEST_DEADLINE is not None and TEST_DEADLINE < deadline:
+            deadline = TEST_DEADLINE
         while time.monotonic() < deadline:
             if condition():
                 return
@@ -218,8 +227,9 @@ class RosGraph:
                     f"while waiting for {what}: process {dead[0].label} exited with code "
                     f"{dead[0].popen.poll()}\n{self.logs()}")
             time.sleep(0.05)
-        raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}\n"
-                             f"{self.logs(tail_lines=40)}")
+        cut = " (the test's own timeout is near)" if deadline < started + timeout_s else ""
+        raise AssertionError(f"timed out after {time.monotonic() - started:.0f} s{cut} waiting for "
+                             f"{what}\n{self.logs(tail_lines=40)}")
 
     def wait_for_publishers(self, topic: str, count: int = 1, timeout_s: float = 30.0) -> None:
         self.wait_until(lambda: self.node.count_publishers(topic) >= count, timeout_s,
@@ -351,22 +361,35 @@ def final_reconstruction(ros_graph: RosGraph, recons: MessageCollector, n: int,
     A fit is published at once and again when a restart of it wins (recon_session.update), so
     this waits until recon's diagnostics say the touches are all in (``touches`` n, ``fitting``
     0) and every publication counted there (``fits`` + ``restarts_won``) has arrived; ``recons``
-    must have been collecting since before recon_node started.
+    must have been collecting since before recon_node started. More than ``n`` touches fails at
+    once; either failure names what each node counted (a touch split in two, frames dropped).
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from touchsdf_msgs_py import topics as t
 
     diagnostics = ros_graph.collector("/diagnostics", DiagnosticArray, t.DIAGNOSTICS_QOS)
 
+    def counts() -> str:
+        names = sorted({s.name for m in diagnostics.messages for s in m.status})
+        return "; ".join(f"{name}: " + ", ".join(
+            f"{k}={v}" for k, v in node_status(diagnostics, name).items()) for name in names)
+
     def done() -> bool:
         status = node_status(diagnostics, "recon_node")
-        if not status or int(float(status.get("touches", -1))) != n:
+        touches = int(float(status.get("touches", -1))) if status else -1
+        if touches > n:
+            raise AssertionError(f"recon_node has {touches} touches, expected {n}; the nodes' "
+                                 f"diagnostics: {counts()}")
+        if touches != n:
             return False
         published = int(status.get("fits", 0)) + int(status.get("restarts_won", 0))
         return float(status.get("fitting", 1)) == 0 and len(recons.messages) >= published
 
-    ros_graph.wait_until(done, timeout_s, f"recon_node idle after fitting all {n} touches "
-                         "(diagnostics touches, fitting, fits + restarts_won messages)")
+    try:
+        ros_graph.wait_until(done, timeout_s, f"recon_node idle after fitting all {n} touches "
+                             "(diagnostics touches, fitting, fits + restarts_won messages)")
+    except AssertionError as err:
+        raise AssertionError(f"{err}\nthe nodes' last diagnostics: {counts()}") from None
     return [r for r in recons.messages if r.num_touches == n][-1]
 
 

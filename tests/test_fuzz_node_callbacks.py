@@ -1110,6 +1110,58 @@ def test_bridge_accepts_or_counts_each_driver_frame_and_still_makes_touches(brid
         f"one touch ({node.health.last_error})"
 
 
+def test_a_starved_bridge_still_waits_for_the_pose_that_follows_its_image(ros, monkeypatch):
+    """The simulator's release frame has its pose 18 ms after it, so the image waits. If the
+    process is starved past pose_wait_s (a busy CI machine), the next timer tick is late and must
+    not drop the image while its pose sits in the queue; ticks on time still drop an image whose
+    pose never comes."""
+    import types
+
+    from geometry_msgs.msg import PoseStamped
+    from touchsdf_msgs_py import array_to_image
+    from touchsdf_perception.tactile_bridge_node import TIMER_PERIOD_S, TactileBridgeNode
+
+    from touchsdf_perception import tactile_bridge_node
+
+    wall = [1000.0]
+    monkeypatch.setattr(tactile_bridge_node, "time", types.SimpleNamespace(
+        monotonic=lambda: wall[0], perf_counter=time.perf_counter))
+    node = TactileBridgeNode()
+    try:
+        node._on_object(good_object_info())
+        wait_s = node.pose_wait_s
+
+        def release_frame(stamp_s: float) -> PoseStamped:
+            """Send the image now; return its pose (stamped 18 ms later) for the caller to send."""
+            image = array_to_image(np.zeros((IMAGE_SIZE, IMAGE_SIZE), np.float32))
+            set_stamp(image.header, stamp_s)
+            pose = PoseStamped()
+            pose.header.frame_id = "world"
+            set_stamp(pose.header, stamp_s + 0.018)
+            set_pose(pose.pose, SENSOR_XYZ, DOWN)
+            node._on_image(image)
+            assert len(node.pending) == 1, "the image must wait for its pose"
+            return pose
+
+        node._last_tick = wall[0]
+        pose = release_frame(float(next(_bridge_clock)))
+        wall[0] += wait_s + 0.1  # starved: the first tick comes after pose_wait_s
+        node._on_timer()
+        assert len(node.pending) == 1, "a late tick dropped an image whose pose was queued"
+        node._on_pose(pose)
+        assert not node.pending and node.health.counts["frames_without_contact"] == 1
+        assert not rejections(node), node.health.last_error
+
+        release_frame(float(next(_bridge_clock)))  # its pose never comes
+        for _ in range(round(wait_s / TIMER_PERIOD_S) + 3):  # ticks on time past pose_wait_s
+            wall[0] += TIMER_PERIOD_S
+            node._on_timer()
+        assert not node.pending and rejections(node)["no_pose_within_tolerance"] == 1, (
+            "ticks on time must drop an image whose pose does not come within pose_wait_s")
+    finally:
+        node.destroy_node()
+
+
 def test_bridge_holds_touches_until_an_object_info_names_the_object(ros):
     from touchsdf_perception.tactile_bridge_node import TactileBridgeNode
 

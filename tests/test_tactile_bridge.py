@@ -117,8 +117,10 @@ def test_poses_match_by_stamp_within_the_tolerance():
 
 
 # ------------------------------------------------------------------------------ episodes
-def frame(stamp_s: float, area: int) -> Frame:
-    return Frame(stamp_s, None, np.zeros((2, 2), np.float32), np.eye(4), "world", area)
+def frame(stamp_s: float, area: int, x_m: float = 0.0) -> Frame:
+    pose = np.eye(4)
+    pose[0, 3] = x_m
+    return Frame(stamp_s, None, np.zeros((2, 2), np.float32), pose, "world", area)
 
 
 def test_peak_emits_the_largest_contact_of_each_episode_when_it_ends():
@@ -133,6 +135,66 @@ def test_peak_emits_the_largest_contact_of_each_episode_when_it_ends():
     out = episodes.push(frame(1.0, 400), True)  # a gap of 0.85 s ends the first episode
     assert out is not None and out.contact_area_px == 150
     assert episodes.take().contact_area_px == 400 and episodes.take() is None
+
+
+def test_a_contact_elsewhere_ends_the_episode_when_the_release_frame_was_lost():
+    """The simulator's driver stream: three pressed frames, one released, 0.35 s to the next
+    touch (less than the timeout). Without the released frame (lost best effort, or dropped
+    for want of its pose), the next touch's contact 50 mm away must still be a touch of its own."""
+    episodes = ContactEpisodes("peak", timeout_s=0.5, max_travel_m=0.01)
+    for k, stamp in enumerate((0.00, 0.04, 0.08)):
+        assert episodes.push(frame(stamp, 300 + k, x_m=0.002 * k), True) is None, (
+            "frames 2 mm apart (pressing along the normal) belong to one touch")
+    out = episodes.push(frame(0.43, 500, x_m=0.05), True)
+    assert out is not None and out.contact_area_px == 302, "the first touch must be emitted"
+    assert episodes.push(frame(0.47, 400, x_m=0.051), True) is None
+    assert episodes.take().contact_area_px == 500, "the second touch keeps its own peak"
+    unbounded = ContactEpisodes("peak", timeout_s=0.5)
+    unbounded.push(frame(0.0, 300), True)
+    assert unbounded.push(frame(0.43, 500, x_m=0.05), True) is None, "default: no travel rule"
+    with pytest.raises(ValueError, match="max_travel_m"):
+        ContactEpisodes("peak", 0.5, max_travel_m=0.0)
+
+
+def test_the_recorded_driver_stream_gives_twenty_touches_without_its_release_frames():
+    """bags/mug_1003_driver_20touches through the core (pose matching, conversion, episodes):
+    20 touches as recorded, and still 20 when every frame without contact is taken out."""
+    from pathlib import Path
+
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Image
+    from touchsdf_bringup.bags import read_bag
+    from touchsdf_msgs_py import image_to_array, pose_to_matrix
+
+    bag = Path(__file__).resolve().parents[1] / "bags" / "mug_1003_driver_20touches"
+    poses, images = PoseBuffer(history_s=1e9), []
+    for m in read_bag(bag, ["/touchsdf/tactile/raw", "/touchsdf/tactile/pose"]):
+        if m.topic.endswith("pose"):
+            msg = deserialize_message(m.raw, PoseStamped)
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            poses.add(stamp, pose_to_matrix(msg.pose), msg.header.frame_id)
+        else:
+            images.append(deserialize_message(m.raw, Image))
+    frames = []
+    for msg in images:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        pose, frame_id = poses.lookup(stamp, CONFIG.pose_tolerance_s)
+        penetration = fit_to_model(image_to_penetration(
+            image_to_array(msg, require_finite=False), msg.encoding, CONFIG), CONFIG)
+        area = contact_area_px(penetration, CONFIG)
+        frames.append((Frame(stamp, None, penetration, pose, frame_id, area),
+                       area >= CONFIG.contact_min_area_px))
+
+    def touches(stream) -> int:
+        episodes = ContactEpisodes("peak", CONFIG.episode_timeout_s, CONFIG.episode_max_travel_m)
+        out = [episodes.push(f, contact) for f, contact in stream] + [episodes.take()]
+        return sum(t is not None for t in out)
+
+    assert len(frames) == 80 and sum(c for _, c in frames) == 60, "the bag: 20 x (3 + 1) frames"
+    assert touches(frames) == 20
+    assert touches([(f, c) for f, c in frames if c]) == 20, (
+        "without the release frames, touches 0.35 s apart merged (the travel rule is off?)")
 
 
 def test_every_emits_each_contact_frame():

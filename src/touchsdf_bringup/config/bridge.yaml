@@ -15,6 +15,7 @@
     noise_std_m: -1.0           # per-pixel noise std; < 0: estimated from each image
     emit: peak                  # peak: one touch per contact episode (its largest contact) | every
     episode_timeout_s: 0.5      # peak: an episode also ends after this long without frames
+    episode_max_travel_m: 0.01  # peak: ... and at a contact this far from where it began (the arm moved on)
     preprocess: ""              # module:function on each map before contact detection (real-to-sim)
     sensor_offset_xyz_m: [0.0, 0.0, 0.0]    # sensor frame in the tactile/pose frame, m
     sensor_offset_rpy_rad: [0.0, 0.0, 0.0]  # ... and its roll, pitch, yaw, rad

@@ -10,8 +10,10 @@ turns that stream into the contract's TactileContact, one per touch:
   interpolation to the model's square image;
 * ``PoseBuffer``: the recent sensor poses, looked up by image stamp within a tolerance;
 * ``ContactEpisodes``: consecutive in-contact frames form one touch; by default the frame with
-  the largest contact area is emitted when the contact ends (or after a timeout), so a
-  stream pressed for a second gives one touch, not thirty;
+  the largest contact area is emitted when the contact ends (or after a timeout, or when the
+  sensor has travelled away from where the contact began), so a stream pressed for a second
+  gives one touch, not thirty, and a lost release frame on a best-effort link does not merge
+  two touches;
 * ``Preprocess``: the pluggable step between conversion and contact detection (identity by
   default) where a real-to-sim image translation model goes.
 
@@ -51,6 +53,8 @@ class BridgeConfig:
     noise_std_m: float = -1.0  # per-pixel noise std, metres; < 0: estimate from each image
     emit: str = "peak"  # peak: one touch per contact episode; every: each in-contact frame
     episode_timeout_s: float = 0.5  # peak: emit when no frame came for this long
+    episode_max_travel_m: float = 0.01  # peak: a contact this far from the episode's first
+    # frame (sensor origin, metres) is a new touch: the arm moved, the release frame was lost
     max_penetration_m: float = 0.02  # deeper readings are rejected (the skin radius)
 
     def __post_init__(self) -> None:
@@ -61,7 +65,8 @@ class BridgeConfig:
             raise ValueError(f"crop_px must be empty or x, y, width, height (width, height >= 1,"
                              f" x, y >= 0), got {list(self.crop_px)}")
         for name in ("depth_scale_16uc1_m", "intensity_to_depth_m", "pose_tolerance_s",
-                     "pose_history_s", "episode_timeout_s", "max_penetration_m"):
+                     "pose_history_s", "episode_timeout_s", "episode_max_travel_m",
+                     "max_penetration_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -190,13 +195,21 @@ class Frame:
 
 
 class ContactEpisodes:
-    """Groups consecutive in-contact frames; says which frame becomes the touch."""
+    """Groups consecutive in-contact frames; says which frame becomes the touch.
 
-    def __init__(self, emit: str, timeout_s: float) -> None:
+    An episode ends at the first frame without contact, at a gap of more than ``timeout_s``
+    between stamps, or at a contact frame whose sensor origin is more than ``max_travel_m`` from
+    the episode's first frame (the arm went on to the next touch and the frames between, sent
+    best effort, were lost)."""
+
+    def __init__(self, emit: str, timeout_s: float, max_travel_m: float = math.inf) -> None:
         if emit not in EMIT_MODES:
             raise ValueError(f"emit must be one of {EMIT_MODES}, got {emit!r}")
-        self.emit, self.timeout_s = emit, timeout_s
+        if not max_travel_m > 0:
+            raise ValueError(f"max_travel_m must be > 0, got {max_travel_m!r}")
+        self.emit, self.timeout_s, self.max_travel_m = emit, timeout_s, max_travel_m
         self.best: Frame | None = None
+        self.first: Frame | None = None  # the open episode's first frame
         self.last_stamp_s: float | None = None
 
     def push(self, frame: Frame, in_contact: bool) -> Frame | None:
@@ -204,21 +217,29 @@ class ContactEpisodes:
         if self.emit == "every":
             return frame if in_contact else None
         out = None
-        if self.best is not None and self.last_stamp_s is not None and \
-                frame.stamp_s - self.last_stamp_s > self.timeout_s:
-            out, self.best = self.best, None  # a gap in the stream ends the episode
+        if self.best is not None and (
+                (self.last_stamp_s is not None
+                 and frame.stamp_s - self.last_stamp_s > self.timeout_s)
+                or (in_contact and self._travel_m(frame) > self.max_travel_m)):
+            out = self.take()  # a gap in the stream, or a contact elsewhere, ends the episode
         self.last_stamp_s = frame.stamp_s
         if in_contact:
+            if self.best is None:
+                self.first = frame
             if self.best is None or frame.contact_area_px > self.best.contact_area_px:
                 self.best = frame
             return out
         if self.best is not None:
-            out, self.best = self.best, None
+            out = self.take()
         return out
+
+    def _travel_m(self, frame: Frame) -> float:
+        """Distance of ``frame``'s sensor origin from the open episode's first frame, metres."""
+        return float(np.linalg.norm(frame.pose[:3, 3] - self.first.pose[:3, 3]))
 
     def take(self) -> Frame | None:
         """End the open episode now (the stream stopped): its best frame, or None."""
-        out, self.best = self.best, None
+        out, self.best, self.first = self.best, None, None
         return out
 
 

@@ -42,6 +42,7 @@ from touchsdf_perception.tactile_bridge import (
 )
 
 PENDING_IMAGES = 8  # images waiting for a pose that has not arrived yet
+TIMER_PERIOD_S = 0.05  # pending images and open episodes are checked this often
 WAITING_TOUCHES = 100  # touches held until the first ObjectInfo names the object
 
 
@@ -98,6 +99,10 @@ class TactileBridgeNode(Node):
             read_only=True))
         p("episode_timeout_s", 0.5, _float("peak: a contact episode ends after this long "
                                            "without frames, seconds", 0.01, 60.0))
+        p("episode_max_travel_m", 0.01, _float(
+            "peak: a contact frame whose sensor origin is this far from the episode's first "
+            "frame starts a new touch (a release frame lost on the best-effort link), metres",
+            1e-4, 10.0))
         p("preprocess", "", ParameterDescriptor(
             description="module:function applied to every converted map (float32 metres, "
             "N x N -> N x N) before contact detection; empty: identity. The place for a "
@@ -126,6 +131,7 @@ class TactileBridgeNode(Node):
             intensity_offset=g("intensity_offset"), pose_tolerance_s=g("pose_tolerance_s"),
             contact_min_area_px=g("contact_min_area_px"), noise_std_m=g("noise_std_m"),
             emit=g("emit"), episode_timeout_s=g("episode_timeout_s"),
+            episode_max_travel_m=g("episode_max_travel_m"),
             max_penetration_m=float(self.geometry.skin_radius_m))
         self.pose_wait_s = g("pose_wait_s")
         self.frame_id = g("frame_id")
@@ -138,7 +144,8 @@ class TactileBridgeNode(Node):
             raise ValueError(f"bad sensor_offset_*: {err}") from None
         self.preprocess = load_preprocess(g("preprocess"))
         self.poses = PoseBuffer(self.config.pose_history_s)
-        self.episodes = ContactEpisodes(self.config.emit, self.config.episode_timeout_s)
+        self.episodes = ContactEpisodes(self.config.emit, self.config.episode_timeout_s,
+                                        self.config.episode_max_travel_m)
         self.pending: deque[tuple[Image, float]] = deque()  # (image, arrival monotonic s)
         self._last_frame_wall = time.monotonic()
         self.last_image_stamp_s: float | None = None
@@ -152,7 +159,8 @@ class TactileBridgeNode(Node):
                                  contract.BRIDGE_INPUT_QOS)
         self.create_subscription(ObjectInfo, contract.OBJECT, self._on_object,
                                  contract.OBJECT_QOS)
-        self.create_timer(0.05, self._on_timer)
+        self._last_tick = time.monotonic()
+        self.create_timer(TIMER_PERIOD_S, self._on_timer)
         self.create_timer(1.0, self.health.publish_diagnostics)
         self.get_logger().info(
             f"{contract.TACTILE_RAW} + {contract.TACTILE_POSE} -> {contract.TACTILE}: "
@@ -259,9 +267,19 @@ class TactileBridgeNode(Node):
             self._publish(touch)
 
     def _on_timer(self) -> None:
-        self._drain_pending(time.monotonic())
+        now = time.monotonic()
+        late = now - self._last_tick > 2 * TIMER_PERIOD_S
+        self._last_tick = now
+        if late:
+            # The process was starved (a busy CPU): the pose an image waits for, or the next frame
+            # of an open episode, may be queued behind this tick. The wall-clock rules below wait
+            # for a tick on time, after the executor has run the callbacks that are ready now.
+            self.health.count("late_timer_ticks")
+            self._drain_pending()
+            return
+        self._drain_pending(now)
         # a stream that stops ends the open contact episode (wall clock: stamps may be a bag's)
-        if time.monotonic() - self._last_frame_wall > self.config.episode_timeout_s:
+        if now - self._last_frame_wall > self.config.episode_timeout_s:
             touch = self.episodes.take()
             if touch is not None:
                 self._publish(touch)
