@@ -17,7 +17,7 @@ setup:  ## create .venv, install requirements.txt, fix the wheels' CMake paths, 
 
 build: setup  ## alias of setup (colcon build is part of it)
 
-test: setup  ## run the whole test suite (unit + integration over DDS); about 23 minutes on 2 cores
+test: setup  ## run the whole test suite (unit + integration over DDS); 23-80 minutes on 2 cores (README)
 	@$(RUN) python -m pytest $(PYTEST_ARGS)
 
 test-fast: setup  ## unit tests only (no node processes)
