@@ -100,6 +100,37 @@ def test_an_executable_runs_its_main_under_the_handlers_it_found(tmp_path):
     assert done.returncode == 7, f"exit {done.returncode}: {done.stderr}"
 
 
+def test_a_signal_during_rclpy_init_stops_a_node_cleanly(tmp_path):
+    """spin_node's handlers are in place before rclpy.init: a SIGINT that arrives during it
+    (here sent by init itself) ends the node with exit code 0 and no traceback."""
+    from ros_harness import DomainReservation
+
+    script = tmp_path / "signal_in_init.py"
+    script.write_text(
+        "import os, signal, sys\n"
+        "import rclpy\n"
+        "from touchsdf_msgs_py.node_main import spin_node\n"
+        "real_init = rclpy.init\n"
+        "def init(*args, **kwargs):\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    return real_init(*args, **kwargs)\n"
+        "rclpy.init = init\n"
+        "made = []\n"
+        "code = spin_node(lambda: made.append(1) or rclpy.create_node('probe'), 'probe')\n"
+        "print(f'spin_node returned {code}, made {len(made)}', flush=True)\n"
+        "sys.exit(code)\n")
+    reservation = DomainReservation()
+    try:
+        env = {**os.environ, "ROS_DOMAIN_ID": str(reservation.domain_id)}
+        done = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                              text=True, timeout=120)
+    finally:
+        reservation.release()
+    assert done.returncode == 0 and "Traceback" not in done.stderr, (
+        f"exit {done.returncode}\n{done.stdout}\n{done.stderr}")
+    assert "spin_node returned 0, made 1" in done.stdout, done.stdout
+
+
 def test_harness_kills_and_reaps_a_process_that_ignores_signals(ros_graph, tmp_path):
     script = tmp_path / "stubborn.py"
     script.write_text(

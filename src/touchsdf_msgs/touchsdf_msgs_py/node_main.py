@@ -28,13 +28,13 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
 
     bound_allocator_growth()  # RSS tracks live data over a long run (see memory.py)
     stop_requested = threading.Event()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    # Set after init, so nothing rclpy.init does with signals can replace them (with
-    # SignalHandlerOptions.NO it installs none), and set explicitly: SIGINT is ignored in a
-    # process started in the background by a non-interactive shell.
+    # Set before init, so a signal during it only asks the loop below to stop (with
+    # SignalHandlerOptions.NO rclpy installs no handlers of its own), and set explicitly: SIGINT
+    # is ignored in a process started in the background by a non-interactive shell.
     previous = {sig: signal.signal(sig, lambda *_: stop_requested.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = make_node()
         except ValueError as err:
