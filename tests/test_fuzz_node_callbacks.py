@@ -1049,19 +1049,26 @@ def driver_frames(draw) -> Case:
     return Case((pose, image), faults, notes)
 
 
+def sensor_pose(stamp_s: float):
+    """The good sensor pose (SENSOR_XYZ, facing down) in world, stamped ``stamp_s``."""
+    from geometry_msgs.msg import PoseStamped
+
+    pose = PoseStamped()
+    pose.header.frame_id = "world"
+    set_stamp(pose.header, stamp_s)
+    set_pose(pose.pose, SENSOR_XYZ, DOWN)
+    return pose
+
+
 def press_and_release(node) -> None:
     """Three pressed frames of a 30 Hz stream and one released, each with its pose."""
-    from geometry_msgs.msg import PoseStamped
     from touchsdf_msgs_py import array_to_image
 
     start = float(next(_bridge_clock))
     for k, pixels in enumerate([dent(IMAGE_SIZE, IMAGE_SIZE)] * 3
                                + [np.zeros((IMAGE_SIZE, IMAGE_SIZE), np.float32)]):
         now = start + k / 30.0  # a 30 Hz stream
-        pose = PoseStamped()
-        pose.header.frame_id = "world"
-        set_stamp(pose.header, now)
-        set_pose(pose.pose, SENSOR_XYZ, DOWN)
+        pose = sensor_pose(now)
         image = array_to_image(pixels)
         set_stamp(image.header, now)
         before = rejections(node)
@@ -1135,13 +1142,9 @@ def test_a_starved_bridge_still_waits_for_the_pose_that_follows_its_image(ros, m
             """Send the image now; return its pose (stamped 18 ms later) for the caller to send."""
             image = array_to_image(np.zeros((IMAGE_SIZE, IMAGE_SIZE), np.float32))
             set_stamp(image.header, stamp_s)
-            pose = PoseStamped()
-            pose.header.frame_id = "world"
-            set_stamp(pose.header, stamp_s + 0.018)
-            set_pose(pose.pose, SENSOR_XYZ, DOWN)
             node._on_image(image)
             assert len(node.pending) == 1, "the image must wait for its pose"
-            return pose
+            return sensor_pose(stamp_s + 0.018)
 
         node._last_tick = wall[0]
         pose = release_frame(float(next(_bridge_clock)))

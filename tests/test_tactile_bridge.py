@@ -20,6 +20,7 @@ from touchsdf_perception.tactile_bridge import (
     image_to_penetration,
     load_preprocess,
     run_preprocess,
+    stamp_seconds,
 )
 
 CONFIG = BridgeConfig()
@@ -172,13 +173,13 @@ def test_the_recorded_driver_stream_gives_twenty_touches_without_its_release_fra
     for m in read_bag(bag, ["/touchsdf/tactile/raw", "/touchsdf/tactile/pose"]):
         if m.topic.endswith("pose"):
             msg = deserialize_message(m.raw, PoseStamped)
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            poses.add(stamp, pose_to_matrix(msg.pose), msg.header.frame_id)
+            poses.add(stamp_seconds(msg.header.stamp), pose_to_matrix(msg.pose),
+                      msg.header.frame_id)
         else:
             images.append(deserialize_message(m.raw, Image))
     frames = []
     for msg in images:
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = stamp_seconds(msg.header.stamp)
         pose, frame_id = poses.lookup(stamp, CONFIG.pose_tolerance_s)
         penetration = fit_to_model(image_to_penetration(
             image_to_array(msg, require_finite=False), msg.encoding, CONFIG), CONFIG)

@@ -153,6 +153,12 @@ def contact_area_px(penetration: np.ndarray, config: BridgeConfig) -> int:
     return 4 * int(mask.sum())
 
 
+def stamp_seconds(stamp) -> float:
+    """A builtin_interfaces/Time (``sec``, ``nanosec``) as float seconds, the unit stamps are
+    matched and episodes timed in."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
 class PoseBuffer:
     """Recent stamped poses (seconds, 4x4 world <- sensor) matched to image stamps."""
 

@@ -39,6 +39,7 @@ from touchsdf_perception.tactile_bridge import (
     image_to_penetration,
     load_preprocess,
     run_preprocess,
+    stamp_seconds,
 )
 
 PENDING_IMAGES = 8  # images waiting for a pose that has not arrived yet
@@ -52,10 +53,6 @@ def _float(text: str, lo: float, hi: float) -> ParameterDescriptor:
 
 def _int(text: str, lo: int, hi: int) -> ParameterDescriptor:
     return descriptor(text, lo, hi, integer=True, read_only=True)
-
-
-def _seconds(stamp) -> float:
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
 def offset_matrix(xyz_m, rpy_rad) -> np.ndarray:
@@ -183,7 +180,7 @@ class TactileBridgeNode(Node):
             return
         try:
             pose = pose_to_matrix(msg.pose) @ self.offset
-            self.poses.add(_seconds(msg.header.stamp), pose, msg.header.frame_id)
+            self.poses.add(stamp_seconds(msg.header.stamp), pose, msg.header.frame_id)
         except ValueError as err:
             cause = "out_of_order_pose" if "older than" in str(err) else "bad_pose"
             self.health.reject(cause, str(err))
@@ -192,7 +189,7 @@ class TactileBridgeNode(Node):
 
     def _on_image(self, msg: Image) -> None:
         self.health.count("received")
-        stamp_s = _seconds(msg.header.stamp)
+        stamp_s = stamp_seconds(msg.header.stamp)
         if self.last_image_stamp_s is not None and stamp_s <= self.last_image_stamp_s:
             self.health.reject("out_of_order_image", f"image stamp {stamp_s:.3f} s is not after "
                                f"the last one ({self.last_image_stamp_s:.3f} s)")
@@ -214,7 +211,7 @@ class TactileBridgeNode(Node):
         """Process waiting images whose pose arrived; drop the ones that waited too long."""
         while self.pending:
             msg, arrival = self.pending[0]
-            stamp_s = _seconds(msg.header.stamp)
+            stamp_s = stamp_seconds(msg.header.stamp)
             match = self.poses.lookup(stamp_s, self.config.pose_tolerance_s)
             if match is not None:
                 self.pending.popleft()
@@ -232,13 +229,13 @@ class TactileBridgeNode(Node):
     def _drop_no_pose(self, msg: Image) -> None:
         self.health.reject("no_pose_within_tolerance", f"no pose within "
                            f"{self.config.pose_tolerance_s * 1e3:.0f} ms of image stamp "
-                           f"{_seconds(msg.header.stamp):.3f} s")
+                           f"{stamp_seconds(msg.header.stamp):.3f} s")
 
     def _process(self, msg: Image, match: tuple[np.ndarray, str]) -> None:
         """Convert, check and classify one image whose pose ``match`` (pose, frame) was found."""
         started = time.perf_counter()
         self._last_frame_wall = time.monotonic()
-        stamp_s = _seconds(msg.header.stamp)
+        stamp_s = stamp_seconds(msg.header.stamp)
         if msg.encoding not in ENCODINGS:
             self.health.reject("bad_encoding", f"encoding {msg.encoding!r}; known: "
                                f"{', '.join(ENCODINGS)}")
