@@ -159,3 +159,72 @@ def test_evaluate_takes_a_cnn_folder_and_image_noise_and_keeps_runs_apart(tmp_pa
     bad = subprocess.run(argv[:-2] + ["--image-noise-mm", "9", "--output", str(tmp_path / "x")],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "--image-noise-mm must be 0..5" in bad.stderr, bad.stderr
+
+
+def _children(pid: int) -> list[int]:
+    """Live child processes of ``pid`` (Linux /proc; no psutil here)."""
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.parametrize("group", [False, True], ids=["parent", "process_group"])
+def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_config, group):
+    """SIGTERM to evaluate alone, or to its whole process group (`timeout`, `kill -- -PGID`,
+    `pkill -f evaluate`), ends the parent and its pool workers within seconds. The workers are
+    forked from a parent whose SIGTERM handler raises KeyboardInterrupt; a worker that inherits
+    it turns a SIGTERM into a failed job and carries on (seen: two orphaned workers still
+    simulating minutes after the parent had exited)."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "eval"
+    argv = [tool("evaluate"), "--categories", "bottle", "jar", "mug", "bowl", "--instances",
+            "1000", "--touches", "80", "--mode", "analytic", "--workers", "2",
+            "--recon-config", str(fast_recon_config), "--output", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # its own process group
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and proc.poll() is None:
+            workers = [c for c in _children(proc.pid) if _alive(c)]
+            if len(workers) >= 2:
+                break
+            time.sleep(0.5)
+        assert len(workers) >= 2, f"evaluate did not start 2 workers (children {workers})"
+        time.sleep(12.0)  # inside the jobs (imports done): simulating, fitting; each of the
+        # 4 runs (80 touches) takes minutes, so a worker that outlives a SIGTERM shows
+        sent = time.monotonic()
+        if group:
+            os.killpg(proc.pid, signal.SIGTERM)
+        else:
+            os.kill(proc.pid, signal.SIGTERM)
+        try:
+            _, stderr = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail("evaluate was still running 60 s after SIGTERM (its workers ran on)")
+        took = time.monotonic() - sent
+        assert proc.returncode == 0, stderr[-2000:]
+        assert "interrupted" in stderr, stderr[-2000:]
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        left = [w for w in workers if _alive(w)]
+        assert not left, f"pool workers {left} outlived evaluate after SIGTERM"
+        assert not list(out.glob("runs/*.json")), "a run ended before the SIGTERM: no test"
+        assert took < 10, f"evaluate took {took:.0f} s to stop after SIGTERM"
+    finally:
+        for pid in [proc.pid, *workers]:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.wait(timeout=10)

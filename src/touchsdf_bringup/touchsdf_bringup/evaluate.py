@@ -26,7 +26,6 @@ import argparse
 import contextlib
 import csv
 import json
-import signal
 import sys
 import time
 from collections import defaultdict
@@ -34,7 +33,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
-from touchsdf_common.cli import interruptible
+from touchsdf_common.cli import interruptible, pool_worker_signals
 from touchsdf_common.files import atomic_write, atomic_write_text
 from touchsdf_sim.object_args import object_spec, parse_size
 from touchsdf_sim.placement_prior import PlacementError
@@ -122,11 +121,6 @@ def _one_run(job: dict) -> dict:
         save_gallery_data(gallery_path(path), result)
     atomic_write_text(path, json.dumps(out) + "\n")
     return out
-
-
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the parent, which ends them (no traceback per worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @contextlib.contextmanager
@@ -245,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     started, failures = time.perf_counter(), []
     with tqdm(total=len(jobs) + len(done), initial=len(done), desc="evaluate",
               unit="run") as bar:
-        with ProcessPoolExecutor(max_workers=args.workers, initializer=_ignore_sigint) as pool, \
+        with ProcessPoolExecutor(max_workers=args.workers, initializer=pool_worker_signals) as pool, \
                 _terminate_on_interrupt(pool):
             futures = {pool.submit(_one_run, job): job for job in jobs}
             for future in as_completed(futures):

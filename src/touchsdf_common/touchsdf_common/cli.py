@@ -55,6 +55,16 @@ def _interrupt(signum, _frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def pool_worker_signals() -> None:
+    """Initializer of an interruptible CLI's process-pool workers: leave Ctrl-C to the parent
+    (no traceback per worker) and die at once on SIGTERM. Forked workers would inherit the
+    parent's handler (SIGTERM raises KeyboardInterrupt), which the pool catches as one failed
+    job before it runs the next, so neither the parent's terminate() nor a SIGTERM to the
+    process group ended them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def interruptible(prog: str, kept: str = "nothing was written"):
     """Decorator for a batch CLI's main(argv): SIGTERM acts as Ctrl-C, and either ends the run
     with one line saying what is kept (`kept`) and exit code 0 instead of a traceback. SIGINT

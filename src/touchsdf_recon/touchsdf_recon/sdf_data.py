@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from touchsdf_common.cli import interruptible
+from touchsdf_common.cli import interruptible, pool_worker_signals
 from touchsdf_common.files import atomic_write, atomic_write_text
 
 from .config_io import dataclass_from_dict, dataclass_to_dict, load_yaml
@@ -352,7 +352,7 @@ def make_dataset(spec: DataSpec, out_dir: str | os.PathLike, workers: int = 1) -
             bar.set_postfix_str(name)
             bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_signals) as pool:
             for name, status, _ in pool.map(_make_one, jobs):
                 counts[status] += 1
                 bar.set_postfix_str(name)
