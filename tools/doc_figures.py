@@ -258,6 +258,7 @@ NEXT_REAL = "real_test_realprior_cold_codes3"  # the shipped prior + fit's valid
 NEXT_UNSEEN = "unseen_realprior_cold_codes3"  # the same, unseen procedural objects
 BEFORE_REAL = "real_test_shipped_before"  # the procedural prior + warm chain, shipped until then
 BEFORE_MAIN = "unseen_shipped_before"  # the same, the main table's 30 unseen objects
+CEILING_REAL = "prior_ceiling_real_test"  # tools/prior_ceiling.py: dense-sample fits, no touches
 
 
 def _next_row(stem: str, label: str) -> Figure:
@@ -349,6 +350,18 @@ FIGURES: tuple[Figure, ...] = (
         Csv("real_test_shipped_starts3", "chamfer_distance_30k"),
         Csv("unseen_shipped_starts3", "fscore_1pct"),
         Csv("unseen_shipped_starts3", "chamfer_distance_30k")),
+    fig(R, "touches, the same decoder reaches F@1% {} there",
+        Csv(CEILING_REAL, "fscore_1pct", None)),
+    fig(RM, "shipped decoder reaches mean F@1% {} and CD30k {} on the real test split",
+        Csv(CEILING_REAL, "fscore_1pct", None), Csv(CEILING_REAL, "chamfer_distance_30k", None)),
+    fig(RM, "and {} / {} on the 12 unseen procedural objects of the placement and active-touch",
+        Csv("prior_ceiling_unseen", "fscore_1pct", None),
+        Csv("prior_ceiling_unseen", "chamfer_distance_30k", None)),
+    fig(RM, "The nearest training shape alone scores {}: the fit",
+        Csv(CEILING_REAL, "nearest_fscore_1pct", None)),
+    fig(RM, "on the same touches and fit score {} / {} at 20 touches",
+        Csv("real_test_analytic_accessible", "fscore_1pct"),
+        Csv("real_test_analytic_accessible", "chamfer_distance_30k")),
     fig(RM, "0 / 0.05 / 0.1 / 0.3 mm) is in [perception.md](perception.md#noisy-images-contact-"
         "segmentation); in short, F@1% stays within 5 % of the clean one up to 0.3 mm on both "
         "paths ({} -> {} CNN, {} -> {} analytic at 0.1 mm), and falls to {} / {} at 0.1 mm",

@@ -16,6 +16,11 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
     python tools/placement_search_dev.py fit chain_5_10 --seed 0 --checkpoints 5 10  # 5, 10, 20
     python tools/placement_search_dev.py compare mean_code shipped     # over every draw fitted
     python tools/placement_search_dev.py compare shipped --known known_fp32  # vs a reference
+    python tools/placement_search_dev.py fit known_thin --seed 0 --placement '{"mode": "known"}' \\
+        --patches '{"offsets": [0.01, -0.0025]}'                    # recon.yaml patches: too
+    python tools/placement_search_dev.py targets --seed 0    # fit samples' targets vs the truth
+    python tools/placement_search_dev.py section ycb:024_bowl --seed 0 --output bowl.png \\
+        --patches '{}' '{"offsets": [0.01, -0.0025]}'       # cross-sections of known fits
 
 Files go to runs/placement_search_dev/ (gitignored). Seed 0's known-placement reference is
 docs/results/placement_known.csv; other seeds need `fit known` first.
@@ -84,24 +89,36 @@ def _collect_one(job: tuple[str, str, int]) -> str:
     return f"{spec}: {len(patches)} touches"
 
 
-def _fit_one(job: tuple[Path, dict, bool, str, int, set[int]]) -> dict:
+def _tuples(overrides: dict) -> dict:
+    """JSON lists -> tuples (the config dataclasses' sequences)."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
+
+
+def _recon_config(placement: dict | None = None, patches: dict | None = None):
+    """recon.yaml with placement: and patches: overrides, one thread per fit."""
+    from touchsdf_recon.reconstructor import ReconConfig
+
+    config = ReconConfig.from_yaml()
+    return dataclasses.replace(
+        config, num_threads=1,
+        placement=dataclasses.replace(config.placement, **_tuples(placement or {})),
+        patches=dataclasses.replace(config.patches, **_tuples(patches or {})))
+
+
+def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
     import torch
 
     torch.set_num_threads(1)
     from touchsdf_recon.meshing import normalised_vertices
     from touchsdf_recon.metrics import mesh_metrics
-    from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+    from touchsdf_recon.reconstructor import Reconstructor
     from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 
-    path, placement, from_truth, error, seed, checkpoints = job
+    path, placement, patches, from_truth, error, seed, checkpoints = job
     with open(path, "rb") as fh:
         d = pickle.load(fh)
-    config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
-    values = {"mode": "estimate", **{k: tuple(v) if isinstance(v, list) else v
-                                     for k, v in placement.items()}}
-    config = dataclasses.replace(config, placement=dataclasses.replace(config.placement,
-                                                                       **values))
-    recon = Reconstructor(config)
+    values = {"mode": "estimate", **placement}
+    recon = Reconstructor(_recon_config(values, patches))
     # the told placement is drawn here, as evaluate draws it (the touches do not depend on it;
     # files collected before it depended on the object carry an outdated one, ignored)
     told = ((d["truth_pose"], d["truth_scale"]) if from_truth or values["mode"] == "known"
@@ -122,6 +139,87 @@ def _fit_one(job: tuple[Path, dict, bool, str, int, set[int]]) -> dict:
     return {"object": d["spec"], "cd30k": m["chamfer_distance_30k"], "f1": m["fscore_1pct"],
             "fit_s": fit_s, "loss_m": fit.result.loss * told[1],  # told units -> metres
             **placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])}
+
+
+def targets(seed: int, error: str, patches: dict) -> None:
+    """How far the fit samples' target SDFs are from the true SDF at their points (normalised
+    units), per kind of sample: the patch points (target 0) and each along-normal offset. An
+    inward offset deeper than half a wall lands beyond it, where the true SDF is positive."""
+    from touchsdf_recon.reconstructor import Reconstructor
+    from touchsdf_recon.sdf_data import signed_distance
+
+    config = _recon_config(patches=patches)
+    offsets = config.patches.offsets
+    print("mean |true SDF - target| of the fit samples (normalised units; 0.01 = 2 mm at 0.2 m)")
+    print("| object | patch points | " + " | ".join(f"offset {e:+g}" for e in offsets) + " |")
+    print("|---|---|" + "---|" * len(offsets))
+    for spec in OBJECTS:
+        with open(_touches_path(spec, error, seed), "rb") as fh:
+            d = pickle.load(fh)
+        recon = Reconstructor(config)
+        recon.set_object(d["truth_pose"], d["truth_scale"])  # the true normalised frame
+        for touch_id, points, normals, sdf_offsets in d["patches"]:
+            recon.add_patch(touch_id, points, normals, sdf_offsets)
+        points, target = recon.fit_samples()  # patch points first, then one block per offset
+        error_abs = np.abs(signed_distance(points.astype(np.float64), d["vertices"], d["faces"])
+                           - target)
+        n_points = sum(len(p.points) for p in recon.patches.values())
+        n_surface = (len(points) - n_points) // max(1, len(offsets))  # offsets of target-0 points
+        ends = [n_points + i * n_surface for i in range(len(offsets) + 1)]
+        blocks = np.split(error_abs, ends[:-1]) if offsets else [error_abs]
+        print(f"| {spec} | " + " | ".join(f"{b.mean():.5f}" for b in blocks) + " |", flush=True)
+
+
+def section(spec: str, seed: int, error: str, variants: list[dict], output: Path) -> None:
+    """Cross-sections of one object's known-placement fit (one column per patches: variant):
+    the true surface (black), the fitted zero level (red) and the patch points within 0.01 of
+    the plane (blue), in the vertical planes x = 0 and z = 0 of the normalised frame (+y up)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+    from touchsdf_recon.reconstructor import Reconstructor
+    from touchsdf_recon.sdf_data import signed_distance
+
+    with open(_touches_path(spec, error, seed), "rb") as fh:
+        d = pickle.load(fh)
+    extent = 1.1 * float(np.abs(d["vertices"]).max())
+    grid = np.linspace(-extent, extent, 160)
+    a, b = np.meshgrid(grid, grid, indexing="xy")
+    fig, axes = plt.subplots(2, len(variants), figsize=(4.5 * len(variants), 9), squeeze=False)
+    for col, patches in enumerate(variants):
+        config = _recon_config(patches=patches)
+        recon = Reconstructor(config)
+        recon.set_object(d["truth_pose"], d["truth_scale"])
+        for touch_id, points, normals, sdf_offsets in d["patches"]:
+            recon.add_patch(touch_id, points, normals, sdf_offsets)
+        fit = recon.fit()
+        touched = np.concatenate([recon.patches[i].points for i in recon.touch_ids])
+        for row, axis in enumerate((0, 2)):  # the plane's normal axis
+            u, v = [i for i in range(3) if i != axis]
+            plane = np.zeros((a.size, 3), np.float32)
+            plane[:, u], plane[:, v] = a.ravel(), b.ravel()
+            with torch.no_grad():
+                fitted = recon.decoder(torch.as_tensor(plane)[None],
+                                       fit.result.latent[None])[0].float().numpy()
+            true = signed_distance(plane.astype(np.float64), d["vertices"], d["faces"])
+            ax = axes[row, col]
+            ax.contour(a, b, true.reshape(a.shape), [0], colors="k", linewidths=1)
+            ax.contour(a, b, fitted.reshape(a.shape), [0], colors="r", linewidths=1)
+            near = np.abs(touched[:, axis]) < 0.01
+            ax.plot(touched[near, u], touched[near, v], "b.", ms=2)
+            ax.set_aspect("equal")
+            ax.set_xlabel("xyz"[u])
+            ax.set_ylabel("xyz"[v])
+            ax.set_title(f"offsets {list(config.patches.offsets)}, {'xyz'[axis]} = 0\n"
+                         f"fit loss {fit.result.loss:.5f}", fontsize=9)
+    fig.suptitle(f"{spec}, {len(d['patches'])} touches (seed {seed}), known placement: truth "
+                 "(black), fit (red), patch points (blue)", fontsize=10)
+    fig.tight_layout()
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(output, dpi=80)
+    print(f"wrote {output}")
 
 
 def _known(seed: int, reference: str = "known") -> dict[str, float]:
@@ -173,16 +271,36 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--workers", type=int, default=2)
     f.add_argument("tag")
     f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
+    f.add_argument("--patches", default="{}",
+                   help='JSON of recon.yaml patches: overrides (e.g. {"offsets": [0.01, -0.0025]})')
     f.add_argument("--from-truth", action="store_true", help="told = the true placement")
     f.add_argument("--checkpoints", type=int, nargs="*", default=[],
                    help="touch counts fitted before the last (a chain, as in evaluate --touches "
                    "or a live graph whose fits land at these counts); default: one fit")
+    t = sub.add_parser("targets", help="the fit samples' target SDFs against the true SDF")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--error", default="0.02,0.2,any,0", help="the collected touches' told error")
+    t.add_argument("--patches", default="{}", help="JSON of recon.yaml patches: overrides")
+    x = sub.add_parser("section", help="cross-sections of one object's known-placement fits")
+    x.add_argument("object")
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--error", default="0.02,0.2,any,0", help="the collected touches' told error")
+    x.add_argument("--patches", nargs="+", default=["{}"],
+                   help="one JSON of recon.yaml patches: overrides per column")
+    x.add_argument("--output", type=Path, required=True, help="PNG")
     k = sub.add_parser("compare", help="table of fitted variants over every draw")
     k.add_argument("tags", nargs="+")
     k.add_argument("--known", default="known", metavar="TAG",
                    help="the known-placement reference, a fitted tag (default: known)")
     args = parser.parse_args(argv)
     try:
+        if args.command == "section":
+            section(args.object, args.seed, args.error, [json.loads(v) for v in args.patches],
+                    args.output)
+            return 0
+        if args.command == "targets":
+            targets(args.seed, args.error, json.loads(args.patches))
+            return 0
         if args.command == "compare":
             compare(args.tags, args.known)
             return 0
@@ -191,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
                 for line in pool.map(_collect_one, [(s, args.error, args.seed) for s in OBJECTS]):
                     print(line, flush=True)
             return 0
-        placement = json.loads(args.placement)
+        placement, patches = json.loads(args.placement), json.loads(args.patches)
         paths = [_touches_path(s, args.error, args.seed) for s in OBJECTS]
         missing = [p.name for p in paths if not p.is_file()]
         if missing:
@@ -199,8 +317,9 @@ def main(argv: list[str] | None = None) -> int:
                                     f"{args.seed} --error {args.error})")
         rows = []
         with ProcessPoolExecutor(args.workers) as pool:
-            for r in pool.map(_fit_one, [(p, placement, args.from_truth, args.error, args.seed,
-                                          set(args.checkpoints)) for p in paths]):
+            jobs = [(p, placement, patches, args.from_truth, args.error, args.seed,
+                     set(args.checkpoints)) for p in paths]
+            for r in pool.map(_fit_one, jobs):
                 rows.append(r)  # printed as they come, in order: a stopped run shows its rows
                 print(f"{r['object']:24s} CD30k {r['cd30k']:.5f} F@1% {r['f1']:.2f} loss "
                       f"{r['loss_m'] * 1e6:6.1f} um centre "

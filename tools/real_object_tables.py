@@ -6,7 +6,8 @@
 Reads real_test_cnn_accessible.csv (the shipped prior and fit), real_test_<model>.csv /
 unseen_<model>.csv for each experiment prior that tools/regenerate_results.sh evaluated, the
 *_shipped_before.csv rows of the configuration shipped until the real-train prior (kept from its
-own regeneration), and unseen_cnn_accessible.csv (the main table) for the chain's 20-touch means.
+own regeneration), unseen_cnn_accessible.csv (the main table) for the chain's 20-touch means, and
+prior_ceiling_real_test.csv (tools/prior_ceiling.py) for the per-object table's ceiling columns.
 Means over objects; "±" is the population std (numpy's default).
 """
 
@@ -75,6 +76,37 @@ def by_touches(data: list[dict], metric: str, digits: int) -> list[str]:
     return lines
 
 
+def per_object_lines(at20: list[dict]) -> list[str]:
+    """Per object at 20 touches, beside the prior's ceiling (tools/prior_ceiling.py: the fit to
+    dense SDF samples of the true shape) and the nearest training code, when that CSV is there."""
+    ceiling = {r["object"]: r for r in rows("prior_ceiling_real_test")}
+    if not ceiling:
+        lines = ["Per object, shipped prior, 20 touches:", "",
+                 "| object | category | CD30k | F@1% |", "|---|---|---|---|"]
+        for r in sorted(at20, key=lambda r: (r["category"], r["object"])):
+            lines.append(f"| {r['object']} | {r['category']} | {r['chamfer_distance_30k']:.5f} | "
+                         f"{r['fscore_1pct']:.3f} |")
+        return lines
+    lines = ["Per object, shipped prior, 20 touches, beside what the prior can express (its fit "
+             "to dense SDF samples\nof the true shape, `tools/prior_ceiling.py`) and the nearest "
+             "training shape (the training code that\nbest explains those samples):", "",
+             "| object | category | CD30k | F@1% | ceiling CD30k | ceiling F@1% | nearest F@1% |",
+             "|---|---|---|---|---|---|---|"]
+    keys = ("chamfer_distance_30k", "fscore_1pct")
+    ordered = sorted(at20, key=lambda r: (r["category"], r["object"]))
+    for r in ordered:
+        c = ceiling.get(r["object"], {})
+        lines.append(f"| {r['object']} | {r['category']} | {r[keys[0]]:.5f} | {r[keys[1]]:.3f} | "
+                     f"{c.get(keys[0], math.nan):.5f} | {c.get(keys[1], math.nan):.3f} | "
+                     f"{c.get('nearest_fscore_1pct', math.nan):.3f} |")
+    both = [r for r in ordered if r["object"] in ceiling]
+    cells = [mean([r[k] for r in both]) for k in keys] + [
+        mean([ceiling[r["object"]][k] for r in both]) for k in (*keys, "nearest_fscore_1pct")]
+    lines.append(f"| **mean** ({len(both)}) | | {cells[0]:.5f} | {cells[1]:.3f} | {cells[2]:.5f} | "
+                 f"{cells[3]:.3f} | {cells[4]:.3f} |")
+    return lines
+
+
 def main() -> int:
     shipped = rows("real_test_cnn_accessible")
     if not shipped:
@@ -127,11 +159,7 @@ def main() -> int:
             "chamfer_distance_30k", "chamfer_floor_30k")]
         out.append(f"| {cat} | " + " | ".join(f"{c:.5f}" for c in cells)
                    + f" | {mean([r['fscore_1pct'] for r in group]):.3f} |")
-    out += ["", "Per object, shipped prior, 20 touches:", "",
-            "| object | category | CD30k | F@1% |", "|---|---|---|---|"]
-    for r in sorted(at20, key=lambda r: (r["category"], r["object"])):
-        out.append(f"| {r['object']} | {r['category']} | {r['chamfer_distance_30k']:.5f} | "
-                   f"{r['fscore_1pct']:.3f} |")
+    out += ["", *per_object_lines(at20)]
     print("\n".join(out))
     return 0
 

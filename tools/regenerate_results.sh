@@ -34,6 +34,14 @@ TOUCHES="1 5 10 20 40"
 timed real_test evaluate --instances none --real test --touches $TOUCHES --workers 2 \
   --gallery docs/figures/gallery_real_test.png --output runs/eval_real_test
 keep runs/eval_real_test/results.csv docs/results/real_test_cnn_accessible.csv
+# What the prior can express: its latent fit to each object's dense SDF samples (no touches).
+timed prior_ceiling_real_test python tools/prior_ceiling.py --real test \
+  --output runs/prior_ceiling/real_test
+keep runs/prior_ceiling/real_test/results.csv docs/results/prior_ceiling_real_test.csv
+timed prior_ceiling_unseen python tools/prior_ceiling.py --output runs/prior_ceiling/unseen12 \
+  --objects bowl:1000 bowl:1001 bottle:1000 bottle:1001 camera:1000 camera:1001 jar:1000 \
+  jar:1001 guitar:1000 guitar:1001 mug:1000 mug:1001
+keep runs/prior_ceiling/unseen12/results.csv docs/results/prior_ceiling_unseen.csv
 # One cold fit at 20 touches on the unseen objects: the protocol the other priors are compared in.
 timed unseen_cold_fit evaluate --instances 1000-1004 --touches 20 --workers 2 \
   --output runs/eval_unseen_shipped_cold
