@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
 METRICS = ("chamfer_distance_30k", "fscore_1pct", "fscore_2pct", "chamfer_distance",
            "chamfer_distance_10k")
 FIELDS = ("object", "category", *METRICS, "chamfer_floor_30k", "loss", "iterations", "time_s",
@@ -113,7 +112,11 @@ def main(argv: list[str] | None = None) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     for spec in tqdm(specs, desc="objects", unit="object"):
-        rows.append(ceiling_row(spec, args.deepsdf_dir, args.points, args.seed))
+        try:
+            rows.append(ceiling_row(spec, args.deepsdf_dir, args.points, args.seed))
+        except (ValueError, FileNotFoundError) as err:  # a bad spec, mesh or model folder
+            print(f"prior_ceiling: {err}", file=sys.stderr)
+            return 1
         with open(args.output / "results.csv", "w", newline="") as f:  # after every object
             writer = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
             writer.writeheader()
