@@ -402,3 +402,54 @@ def assert_replay_matches_live(ros_graph: RosGraph, recons: MessageCollector, li
     live_cd = live["curve"][-1]["chamfer_distance"]
     assert final.chamfer_distance <= 1.1 * live_cd, (
         f"replay CD {final.chamfer_distance:.5f} vs live {live_cd:.5f} (must be within 10 %)")
+
+
+# ------------------------------------------------------------------ processes (Linux /proc)
+
+
+def proc_stat(pid: int) -> list[str] | None:
+    """Fields of /proc/pid/stat after the command name (state first), None when gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+
+
+def start_time(pid: int) -> str | None:
+    fields = proc_stat(pid)
+    return fields[19] if fields else None
+
+
+def descendants(pid: int) -> dict[int, str]:
+    """Every process below pid (any session or group), with its start time to spot pid reuse."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+                parents[int(entry.name)] = int(fields[1])
+            except (OSError, IndexError, ValueError):
+                continue
+    found, frontier = {}, [pid]
+    while frontier:
+        parent = frontier.pop()
+        for child, ppid in parents.items():
+            if ppid == parent and child not in found:
+                found[child] = start_time(child)
+                frontier.append(child)
+    return found
+
+
+def survivors(children: dict[int, str], pgid: int) -> list[str]:
+    """Processes still alive among children, or in the process group pgid."""
+    left = []
+    for pid, started in children.items():
+        fields = proc_stat(pid)
+        if fields and fields[19] == started and fields[0] != "Z":  # alive, same process
+            left.append(f"child {pid}")
+    try:
+        os.killpg(pgid, 0)
+        left.append(f"process group {pgid}")
+    except ProcessLookupError:
+        pass
+    return left

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import subprocess
@@ -161,20 +162,6 @@ def test_evaluate_takes_a_cnn_folder_and_image_noise_and_keeps_runs_apart(tmp_pa
     assert bad.returncode == 2 and "--image-noise-mm must be 0..5" in bad.stderr, bad.stderr
 
 
-def _children(pid: int) -> list[int]:
-    """Live child processes of ``pid`` (Linux /proc; no psutil here)."""
-    path = Path(f"/proc/{pid}/task/{pid}/children")
-    return [int(c) for c in path.read_text().split()] if path.exists() else []
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (FileNotFoundError, ProcessLookupError):
-        return False
-    return state != "Z"
-
-
 @pytest.mark.parametrize("group", [False, True], ids=["parent", "process_group"])
 def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_config, group):
     """SIGTERM to evaluate alone, or to its whole process group (`timeout`, `kill -- -PGID`,
@@ -186,21 +173,23 @@ def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_con
     import signal
     import time
 
+    from ros_harness import descendants, survivors
+
     out = tmp_path / "eval"
     argv = [tool("evaluate"), "--categories", "bottle", "jar", "mug", "bowl", "--instances",
             "1000", "--touches", "80", "--mode", "analytic", "--workers", "2",
             "--recon-config", str(fast_recon_config), "--output", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)  # its own process group
-    workers: list[int] = []
+    workers: dict[int, str | None] = {}  # pid -> start time (ros_harness.descendants)
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
-            workers = [c for c in _children(proc.pid) if _alive(c)]
+            workers = descendants(proc.pid)
             if len(workers) >= 2:
                 break
             time.sleep(0.5)
-        assert len(workers) >= 2, f"evaluate did not start 2 workers (children {workers})"
+        assert len(workers) >= 2, f"evaluate did not start 2 workers (children {list(workers)})"
         time.sleep(12.0)  # inside the jobs (imports done): simulating, fitting; each of the
         # 4 runs (80 touches) takes minutes, so a worker that outlives a SIGTERM shows
         sent = time.monotonic()
@@ -216,15 +205,15 @@ def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_con
         assert proc.returncode == 0, stderr[-2000:]
         assert "interrupted" in stderr, stderr[-2000:]
         deadline = time.monotonic() + 15
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        while time.monotonic() < deadline and survivors(workers, proc.pid):
             time.sleep(0.2)
-        left = [w for w in workers if _alive(w)]
+        left = survivors(workers, proc.pid)
         assert not left, f"pool workers {left} outlived evaluate after SIGTERM"
         assert not list(out.glob("runs/*.json")), "a run ended before the SIGTERM: no test"
         assert took < 10, f"evaluate took {took:.0f} s to stop after SIGTERM"
     finally:
         for pid in [proc.pid, *workers]:
-            if _alive(pid):
+            with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
         if proc.poll() is None:
             proc.wait(timeout=10)

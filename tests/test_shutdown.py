@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_harness import descendants, proc_stat, survivors
 
 pytestmark = pytest.mark.integration
 
@@ -41,54 +42,6 @@ def wait_for(condition: Callable[[], bool], timeout_s: float, what: Callable[[],
         if time.monotonic() > deadline:
             pytest.fail(f"within {timeout_s:.0f} s: {what()}")
         time.sleep(0.05)
-
-
-def _stat(pid: int) -> list[str] | None:
-    """Fields of /proc/pid/stat after the command name (state first), None when gone."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return None
-
-
-def _start_time(pid: int) -> str | None:
-    fields = _stat(pid)
-    return fields[19] if fields else None
-
-
-def descendants(pid: int) -> dict[int, str]:
-    """Every process below pid (any session or group), with its start time to spot pid reuse."""
-    parents: dict[int, int] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-                parents[int(entry.name)] = int(fields[1])
-            except (OSError, IndexError, ValueError):
-                continue
-    found, frontier = {}, [pid]
-    while frontier:
-        parent = frontier.pop()
-        for child, ppid in parents.items():
-            if ppid == parent and child not in found:
-                found[child] = _start_time(child)
-                frontier.append(child)
-    return found
-
-
-def survivors(children: dict[int, str], pgid: int) -> list[str]:
-    """Processes still alive among children, or in the process group pgid."""
-    left = []
-    for pid, started in children.items():
-        fields = _stat(pid)
-        if fields and fields[19] == started and fields[0] != "Z":  # alive, same process
-            left.append(f"child {pid}")
-    try:
-        os.killpg(pgid, 0)
-        left.append(f"process group {pgid}")
-    except ProcessLookupError:
-        pass
-    return left
 
 
 def interrupt(proc, sig: signal.Signals, timeout_s: float, expect_code: int = 0) -> None:
@@ -123,7 +76,7 @@ def in_timed_sleep(pid: int) -> bool:
     except OSError:
         return False
     if wchan in ("", "0"):
-        fields = _stat(pid)
+        fields = proc_stat(pid)
         return bool(fields) and fields[0] == "S"
     return "nanosleep" in wchan
 

@@ -141,11 +141,22 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
             **placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])}
 
 
+def _known_recon(d: dict, config):
+    """A Reconstructor told the true placement (fits in the true normalised frame), holding all
+    of a collected file's patches."""
+    from touchsdf_recon.reconstructor import Reconstructor
+
+    recon = Reconstructor(config)
+    recon.set_object(d["truth_pose"], d["truth_scale"])
+    for touch_id, points, normals, sdf_offsets in d["patches"]:
+        recon.add_patch(touch_id, points, normals, sdf_offsets)
+    return recon
+
+
 def targets(seed: int, error: str, patches: dict) -> None:
     """How far the fit samples' target SDFs are from the true SDF at their points (normalised
     units), per kind of sample: the patch points (target 0) and each along-normal offset. An
     inward offset deeper than half a wall lands beyond it, where the true SDF is positive."""
-    from touchsdf_recon.reconstructor import Reconstructor
     from touchsdf_recon.sdf_data import signed_distance
 
     config = _recon_config(patches=patches)
@@ -156,10 +167,7 @@ def targets(seed: int, error: str, patches: dict) -> None:
     for spec in OBJECTS:
         with open(_touches_path(spec, error, seed), "rb") as fh:
             d = pickle.load(fh)
-        recon = Reconstructor(config)
-        recon.set_object(d["truth_pose"], d["truth_scale"])  # the true normalised frame
-        for touch_id, points, normals, sdf_offsets in d["patches"]:
-            recon.add_patch(touch_id, points, normals, sdf_offsets)
+        recon = _known_recon(d, config)
         points, target = recon.fit_samples()  # patch points first, then one block per offset
         error_abs = np.abs(signed_distance(points.astype(np.float64), d["vertices"], d["faces"])
                            - target)
@@ -179,7 +187,6 @@ def section(spec: str, seed: int, error: str, variants: list[dict], output: Path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import torch
-    from touchsdf_recon.reconstructor import Reconstructor
     from touchsdf_recon.sdf_data import signed_distance
 
     with open(_touches_path(spec, error, seed), "rb") as fh:
@@ -187,23 +194,23 @@ def section(spec: str, seed: int, error: str, variants: list[dict], output: Path
     extent = 1.1 * float(np.abs(d["vertices"]).max())
     grid = np.linspace(-extent, extent, 160)
     a, b = np.meshgrid(grid, grid, indexing="xy")
+    planes = {}  # the plane's normal axis -> (in-plane axes, grid points, true SDF there)
+    for axis in (0, 2):
+        u, v = [i for i in range(3) if i != axis]
+        plane = np.zeros((a.size, 3), np.float32)
+        plane[:, u], plane[:, v] = a.ravel(), b.ravel()
+        planes[axis] = (u, v, plane,
+                        signed_distance(plane.astype(np.float64), d["vertices"], d["faces"]))
     fig, axes = plt.subplots(2, len(variants), figsize=(4.5 * len(variants), 9), squeeze=False)
     for col, patches in enumerate(variants):
         config = _recon_config(patches=patches)
-        recon = Reconstructor(config)
-        recon.set_object(d["truth_pose"], d["truth_scale"])
-        for touch_id, points, normals, sdf_offsets in d["patches"]:
-            recon.add_patch(touch_id, points, normals, sdf_offsets)
+        recon = _known_recon(d, config)
         fit = recon.fit()
         touched = np.concatenate([recon.patches[i].points for i in recon.touch_ids])
-        for row, axis in enumerate((0, 2)):  # the plane's normal axis
-            u, v = [i for i in range(3) if i != axis]
-            plane = np.zeros((a.size, 3), np.float32)
-            plane[:, u], plane[:, v] = a.ravel(), b.ravel()
+        for row, (axis, (u, v, plane, true)) in enumerate(planes.items()):
             with torch.no_grad():
                 fitted = recon.decoder(torch.as_tensor(plane)[None],
                                        fit.result.latent[None])[0].float().numpy()
-            true = signed_distance(plane.astype(np.float64), d["vertices"], d["faces"])
             ax = axes[row, col]
             ax.contour(a, b, true.reshape(a.shape), [0], colors="k", linewidths=1)
             ax.contour(a, b, fitted.reshape(a.shape), [0], colors="r", linewidths=1)
@@ -266,8 +273,6 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("collect", help="simulate and perceive the touches once")
     f = sub.add_parser("fit", help="fit every collected object with a placement variant")
     for p in (c, f):
-        p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--error", default="0.02,0.2,any,0", help="told error POS,SCALE,YAW,TILT")
         p.add_argument("--workers", type=int, default=2)
     f.add_argument("tag")
     f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
@@ -278,16 +283,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="touch counts fitted before the last (a chain, as in evaluate --touches "
                    "or a live graph whose fits land at these counts); default: one fit")
     t = sub.add_parser("targets", help="the fit samples' target SDFs against the true SDF")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--error", default="0.02,0.2,any,0", help="the collected touches' told error")
     t.add_argument("--patches", default="{}", help="JSON of recon.yaml patches: overrides")
     x = sub.add_parser("section", help="cross-sections of one object's known-placement fits")
     x.add_argument("object")
-    x.add_argument("--seed", type=int, default=0)
-    x.add_argument("--error", default="0.02,0.2,any,0", help="the collected touches' told error")
     x.add_argument("--patches", nargs="+", default=["{}"],
                    help="one JSON of recon.yaml patches: overrides per column")
     x.add_argument("--output", type=Path, required=True, help="PNG")
+    for p in (c, f, t, x):  # which collected touches (collect: which to collect)
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--error", default="0.02,0.2,any,0", help="told error POS,SCALE,YAW,TILT")
     k = sub.add_parser("compare", help="table of fitted variants over every draw")
     k.add_argument("tags", nargs="+")
     k.add_argument("--known", default="known", metavar="TAG",
