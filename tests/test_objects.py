@@ -327,8 +327,14 @@ def test_pybullet_duck_and_mug_load() -> None:
     assert duck.object_id == "pybullet:duck" and duck.category == "unknown"
     assert_clean(duck)
     mug = load_object("pybullet:mug", max_faces=3000)
-    assert mug.category == "mug" and mug.repaired, "mug_col.obj is several pieces: repaired"
+    assert mug.category == "mug" and mug.repaired, "mug.obj is a cup and a handle: repaired"
     assert_clean(mug, max_faces=3000)
+    # A mug, not a solid: genus 1 (the handle survives as part of the object) and the cavity
+    # is air (the collision proxy mug_col.obj, loaded before, rebuilt into a solid mug).
+    assert euler(mug) == 0, f"pybullet:mug should have genus 1 (a handle), Euler {euler(mug)}"
+    # volume / convex hull: 0.52 with the cavity (its walls are 4 % of the size thick), 0.86 for
+    # the solid rebuild of mug_col.obj
+    assert hull_ratio(mug) < 0.65, f"pybullet:mug is not hollow (volume/hull {hull_ratio(mug):.2f})"
     extent = mug.vertices.max(axis=0) - mug.vertices.min(axis=0)
     assert extent[1] > extent[2], f"Z-up pybullet mug not turned to +Y up: extents {extent}"
     assert extent[0] > extent[2], f"the mug's handle is not along x: extents {extent}"

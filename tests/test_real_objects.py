@@ -1,6 +1,6 @@
 """Real objects: spec options, the Z-up default, canonical yaw, augmentation, scan clean-up.
 
-Uses the meshes on disk (pybullet_data's Z-up mug_col.obj, procedural objects, synthetic
+Uses the meshes on disk (pybullet_data's Z-up mug_col.obj and mug.obj, procedural objects, synthetic
 meshes); the registry downloads are exercised by tests marked `network` only.
 """
 
@@ -145,6 +145,35 @@ def test_scan_debris_is_dropped_not_rebuilt(tmp_path, caplog) -> None:
     obj = load_object(str(path), max_faces=5000)
     assert not obj.repaired, "a closed body with debris must not be rebuilt"
     assert len(obj.faces) == len(body.faces), "the floater was not dropped"
+
+
+def test_a_large_floater_away_from_the_object_is_debris(tmp_path) -> None:
+    """A floater with 6 % of the area but 3 radii away is debris, however big."""
+    body = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    floater = trimesh.creation.icosphere(subdivisions=2, radius=0.25)
+    floater.apply_translation((0.0, 0.0, 4.0))
+    path = tmp_path / "scan.stl"
+    trimesh.util.concatenate([body, floater]).export(path)
+    obj = load_object(str(path), max_faces=5000)
+    assert not obj.repaired and len(obj.faces) == len(body.faces), (
+        f"the far floater was kept: {len(obj.faces)} faces, the body has {len(body.faces)}")
+
+
+def test_a_piece_pushed_into_the_object_is_part_of_it(tmp_path) -> None:
+    """A handle modelled as its own piece reaching into the body (pybullet_data's mug.obj) is
+    kept: both are rebuilt into one closed object, not the body alone."""
+    body = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    handle = trimesh.creation.cylinder(radius=0.15, height=1.2)  # along z, 8 % of the area
+    handle.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0, 1, 0)))
+    handle.apply_translation((1.3, 0.0, 0.0))  # x from 0.7 (inside the body) to 1.9
+    path = tmp_path / "mug_like.obj"
+    trimesh.util.concatenate([body, handle]).export(path)
+    obj = load_object(f"{path}@up=y", max_faces=5000)
+    assert obj.repaired, "two overlapping pieces must be rebuilt into one"
+    extent = np.ptp(obj.vertices, axis=0)
+    assert extent[0] / extent[1] == pytest.approx(2.9 / 2.0, abs=0.03), (
+        f"the handle was dropped as debris: extents {extent} (x/y {extent[0] / extent[1]:.2f}, "
+        f"2.9/2 with the handle, 1 without)")
 
 
 def test_catalogue_is_consistent() -> None:

@@ -7,6 +7,7 @@ every touch. Here the touches are simulated once per object and draw, and every 
 same ones (identical to evaluate's: same seed, same touches, same told placement).
 
     python tools/placement_search_dev.py collect --seed 1             # touches of the 22 objects
+    python tools/placement_search_dev.py collect --seed 1 --objects pybullet:mug  # one again
     python tools/placement_search_dev.py fit known --seed 1 --placement '{"mode": "known"}'
     python tools/placement_search_dev.py fit shipped --seed 1
     python tools/placement_search_dev.py fit mean_code --seed 1 \\
@@ -274,6 +275,8 @@ def main(argv: list[str] | None = None) -> int:
     f = sub.add_parser("fit", help="fit every collected object with a placement variant")
     for p in (c, f):
         p.add_argument("--workers", type=int, default=2)
+        p.add_argument("--objects", nargs="+", default=OBJECTS, metavar="SPEC",
+                       help="a subset of the 22 objects (default: all)")
     f.add_argument("tag")
     f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     f.add_argument("--patches", default="{}",
@@ -310,11 +313,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "collect":
             with ProcessPoolExecutor(args.workers) as pool:
-                for line in pool.map(_collect_one, [(s, args.error, args.seed) for s in OBJECTS]):
+                for line in pool.map(_collect_one, [(s, args.error, args.seed) for s in args.objects]):
                     print(line, flush=True)
             return 0
         placement, patches = json.loads(args.placement), json.loads(args.patches)
-        paths = [_touches_path(s, args.error, args.seed) for s in OBJECTS]
+        paths = [_touches_path(s, args.error, args.seed) for s in args.objects]
         missing = [p.name for p in paths if not p.is_file()]
         if missing:
             raise FileNotFoundError(f"no touches for {missing[0]} (run collect --seed "

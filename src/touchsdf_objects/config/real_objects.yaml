@@ -43,7 +43,7 @@ sources:
 # The split is by object and fixed: `train` objects may be used to train priors and CNNs, `test`
 # objects never are. Judgement calls: YCB stacking cups, cans and the wine glass are `jar`
 # (open or closed revolved vessels without a handle, like the procedural jar's two forms); the
-# pitcher has a handle and is a `mug`. pybullet:mug (objects/mug_col.obj, shipped with pybullet
+# pitcher has a handle and is a `mug`. pybullet:mug (objects/mug.obj, shipped with pybullet
 # and listed in objects.py, so nothing to fetch) is a test object too.
 objects:
   # --- test split: never used in any training ---

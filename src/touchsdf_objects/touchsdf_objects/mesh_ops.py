@@ -118,13 +118,21 @@ def count_components(faces: np.ndarray) -> int:
     return len(np.unique(labels[used]))
 
 
-def _largest_component(vertices: np.ndarray, faces: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray, float] | None:
-    """(vertices, faces, area share) of the largest piece; None when there is one piece.
+def _object_pieces(vertices: np.ndarray, faces: np.ndarray, min_share: float = 0.01,
+                   touch_distance: float = 0.005
+                   ) -> tuple[np.ndarray, np.ndarray, float, int, int] | None:
+    """The largest piece and the pieces attached to it; None when there is one piece.
 
-    Pieces are joined by shared edges (faces meeting at a single vertex are separate pieces), as
-    scans often touch their debris at a vertex.
+    Returns (vertices, faces, area share of the largest piece, pieces kept, pieces in all).
+    A piece is part of the object when it holds at least ``min_share`` of the area and reaches
+    into the largest piece or within ``touch_distance`` (a fraction of the bounding-box diagonal)
+    of its surface: a mug handle modelled as a tube pushed into the cup's wall (pybullet_data's
+    mug.obj). Everything else is debris: scans' floaters and the slivers that touch them at a
+    vertex, which hold far under 1 % of the area. Pieces are joined by shared edges (faces
+    meeting at a single vertex are separate pieces), as scans often touch their debris at a
+    vertex.
     """
+    import point_cloud_utils as pcu
     import trimesh
 
     mesh = trimesh.Trimesh(vertices, faces, process=False)
@@ -133,10 +141,24 @@ def _largest_component(vertices: np.ndarray, faces: np.ndarray
     if len(np.unique(face_label)) < 2:
         return None
     area = np.asarray(mesh.area_faces)
-    per_piece = np.bincount(face_label, weights=area)
+    per_piece = np.bincount(face_label, weights=area) / max(area.sum(), 1e-300)
     best = int(np.argmax(per_piece))
-    lv, lf = _compact(vertices, faces[face_label == best])
-    return lv, lf, float(per_piece[best] / max(area.sum(), 1e-300))
+    bv, bf = _compact(vertices, faces[face_label == best])
+    closed = _is_closed_manifold(bv, bf)
+    tolerance = touch_distance * float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
+    keep = face_label == best
+    kept = 1
+    for piece in np.flatnonzero(per_piece >= min_share):
+        if piece == best:
+            continue
+        points = np.ascontiguousarray(vertices[np.unique(faces[face_label == piece])])
+        distance = pcu.signed_distance_to_mesh(points, bv, bf.astype(np.int32))[0]
+        # inside counts only when the largest piece is closed (else the sign means little)
+        if np.abs(distance).min() <= tolerance or (closed and distance.min() < 0):
+            keep |= face_label == piece
+            kept += 1
+    ov, of = _compact(vertices, faces[keep])
+    return ov, of, float(per_piece[best]), kept, len(per_piece)
 
 
 def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:

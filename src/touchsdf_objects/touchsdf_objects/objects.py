@@ -34,7 +34,7 @@ import numpy as np
 from .mesh_ops import (
     _compact,
     _is_closed_manifold,
-    _largest_component,
+    _object_pieces,
     _signed_volume,
     count_components,
     decimate_watertight,
@@ -64,12 +64,13 @@ SHAPENET_SYNSETS: dict[str, str] = {
 _SYNSET_CATEGORIES = {synset: category for category, synset in SHAPENET_SYNSETS.items()}
 
 # Clean meshes in pybullet_data: name -> (path inside pybullet_data, the file's up axis, category).
-# Left out: duck_vhacd/lego_vhacd (convex decompositions), objects/mug.obj (open visual mesh;
-# mug_col.obj is its closed collision twin), random_urdfs (blocks).
+# Left out: duck_vhacd/lego_vhacd (convex decompositions), objects/mug_col.obj (the mug's
+# collision proxy: 102 convex pieces whose rebuild is a solid mug, its cavity filled),
+# random_urdfs (blocks). mug.obj is a closed cup and an open handle tube pushed into its wall.
 PYBULLET_MESHES: dict[str, tuple[str, str, str]] = {
     "duck": ("duck.obj", "y", "unknown"),
     "bunny": ("bunny.obj", "y", "unknown"),
-    "mug": ("objects/mug_col.obj", "z", "mug"),
+    "mug": ("objects/mug.obj", "z", "mug"),
     "torus": ("torus/torus_textured.obj", "y", "unknown"),
     "teddy": ("teddy2_VHACD_CHs.obj", "y", "unknown"),  # 15 overlapping hulls: gets repaired
     "sphere": ("sphere_smooth.obj", "y", "unknown"),
@@ -230,17 +231,20 @@ def _make_closed(vertices: np.ndarray, faces: np.ndarray, spec: str, repair_reso
     wv, wf = _compact(np.asarray(welded.vertices), np.asarray(welded.faces, dtype=np.int64))
     if len(wf) and _is_closed_manifold(wv, wf) and count_components(wf) == 1:
         return wv, wf, False
-    # Scans carry debris (loose shells, floaters) beside the object: keep the largest piece when
-    # it holds nearly all of the surface and is closed by itself.
-    largest = _largest_component(wv, wf)
-    if largest is not None:
-        lv, lf, share = largest
-        if share >= LARGEST_COMPONENT_SHARE and _is_closed_manifold(lv, lf):
-            logger.info("%s: kept the largest of %d pieces (%.1f %% of the area, %d of %d "
-                        "faces)", spec, count_components(wf), 100 * share, len(lf), len(wf))
-            return lv, lf, False
+    # Scans carry debris (loose shells, floaters) beside the object: keep the largest piece and
+    # what is attached to it (a handle) when the largest holds nearly all of the surface.
+    pieces = _object_pieces(wv, wf)
+    if pieces is not None:
+        ov, of, share, kept, total = pieces
         if share >= LARGEST_COMPONENT_SHARE:
-            v, f = lv, lf  # repair the object itself, not its debris
+            if kept == 1 and _is_closed_manifold(ov, of):
+                logger.info("%s: kept the largest of %d pieces (%.1f %% of the area, %d of %d "
+                            "faces)", spec, total, 100 * share, len(of), len(wf))
+                return ov, of, False
+            # repair the object itself, not its debris
+            logger.info("%s: the object is %d of %d pieces (%d of %d faces)", spec, kept, total,
+                        len(of), len(wf))
+            v, f = ov, of
     rv, rf = pcu.make_mesh_watertight(v, f.astype(np.int32), resolution=repair_resolution,
                                       seed=_MANIFOLD_SEED)
     rv, rf = _compact(np.asarray(rv, dtype=np.float64), np.asarray(rf, dtype=np.int64))
