@@ -110,7 +110,7 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    from touchsdf_recon.meshing import normalised_vertices
+    from touchsdf_recon.meshing import largest_component, normalised_vertices
     from touchsdf_recon.metrics import mesh_metrics
     from touchsdf_recon.reconstructor import Reconstructor
     from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
@@ -137,7 +137,12 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
     vertices = normalised_vertices(recon.to_world(mesh.vertices), d["truth_pose"],
                                    d["truth_scale"])
     m = mesh_metrics(vertices, mesh.faces, d["vertices"], d["faces"], 0)
+    # the same mesh without its floating blobs (final_meshing keep_largest_component)
+    lv, lf = largest_component(vertices, mesh.faces)
+    largest = (mesh_metrics(lv, lf, d["vertices"], d["faces"], 0) if len(lf) < len(mesh.faces)
+               else m)
     return {"object": d["spec"], "cd30k": m["chamfer_distance_30k"], "f1": m["fscore_1pct"],
+            "cd30k_largest": largest["chamfer_distance_30k"], "f1_largest": largest["fscore_1pct"],
             "fit_s": fit_s, "loss_m": fit.result.loss * told[1],  # told units -> metres
             **placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])}
 

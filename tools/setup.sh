@@ -65,8 +65,9 @@ if [ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" ]; then
   # shellcheck disable=SC1091
   source "$VENV/bin/activate"
   export AMENT_PREFIX_PATH=$VENV
-  # --symlink-install: Python sources are linked, so edits need no rebuild.
-  colcon build --symlink-install --cmake-args -DBUILD_TESTING=OFF -Wno-dev \
+  # --symlink-install: Python sources are linked, so edits need no rebuild. --base-paths src: only
+  # these packages, not those of a clone or checkout under runs/ (a regeneration clone).
+  colcon build --base-paths src --symlink-install --cmake-args -DBUILD_TESTING=OFF -Wno-dev \
     --event-handlers console_cohesion- summary- > "$ROOT/log/colcon-build.log" 2>&1 || {
       echo "[setup] error: colcon build failed; see log/colcon-build.log (last lines below)" >&2
       tail -n 30 log/colcon-build.log >&2; exit 1; }
