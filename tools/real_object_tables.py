@@ -28,6 +28,7 @@ PRIORS = {  # CSV stem -> label (prior, fit)
     "real_test_deepsdf_cpu_real_aug": "procedural + real train + augmentation, warm chain",
     "real_test_deepsdf_cpu_procedural": "procedural prior, cold restarts + 3 codes",
     "real_test_cnn_accessible": "**shipped**: procedural + real train, cold restarts + 3 codes",
+    "real_test_thin_walls": "the same, 0.5 mm inward offset (ablations/recon_thin_walls.yaml)",
 }
 UNSEEN = {  # one cold fit at 20 touches (evaluate --touches 20), the same for every prior
     "unseen_cold_fit_shipped_before": "procedural prior, mean code (shipped before)",

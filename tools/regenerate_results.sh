@@ -34,6 +34,11 @@ TOUCHES="1 5 10 20 40"
 timed real_test evaluate --instances none --real test --touches $TOUCHES --workers 2 \
   --gallery docs/figures/gallery_real_test.png --output runs/eval_real_test
 keep runs/eval_real_test/results.csv docs/results/real_test_cnn_accessible.csv
+# The same with a 0.5 mm inward offset (not shipped; results.md, "Thin walls").
+timed real_test_thin_walls evaluate --instances none --real test --touches $TOUCHES \
+  --workers 2 --recon-config src/touchsdf_recon/config/ablations/recon_thin_walls.yaml \
+  --output runs/eval_real_test_thin_walls
+keep runs/eval_real_test_thin_walls/results.csv docs/results/real_test_thin_walls.csv
 # What the prior can express: its latent fit to each object's dense SDF samples (no touches).
 timed prior_ceiling_real_test python tools/prior_ceiling.py --real test \
   --output runs/prior_ceiling/real_test

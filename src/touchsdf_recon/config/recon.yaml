@@ -7,10 +7,10 @@ sensor_config: ""          # sensor geometry YAML ('tactip:' section) for active
                            # test; empty: touchsdf_common's config/tactip.yaml, as perception
 
 patches:
-  offsets: [0.01, -0.0025] # samples p + eps*n (target SDF eps) added per surface point: outward
-                           # 2 mm at 0.2 m (free space the sensor came through), inward 0.5 mm
-                           # (stays inside walls down to 1 mm; -0.01 lay past thin walls:
-                           # ablations/recon_offsets_before.yaml, results.md "Thin walls")
+  offsets: [0.01, -0.01]   # samples p + eps*n (target SDF eps) added per surface point: outward
+                           # 2 mm at 0.2 m (free space the sensor came through), inward 2 mm (lies
+                           # past walls thinner than 4 mm; 0.5 mm hollows solid objects instead:
+                           # ablations/recon_thin_walls.yaml, results.md "Thin walls")
   max_points_per_patch: 500  # surface points kept per touch
   max_outside_fraction: 0.05 # a patch with more points outside the box is rejected (bad pose?)
   box_half_extent: 1.0

@@ -28,7 +28,7 @@ def package_path(*parts: str) -> Path:
 class PatchSampling:
     """How patch points become SDF fit samples (normalised frame units)."""
 
-    offsets: tuple[float, ...] = (0.01, -0.0025)  # extra samples at p + eps*n, target SDF eps
+    offsets: tuple[float, ...] = (0.01, -0.01)  # extra samples at p + eps*n with target SDF eps
     max_points_per_patch: int = 500  # surface points kept per touch (random subset beyond)
     max_outside_fraction: float = 0.05  # reject a patch with more points outside the box
     box_half_extent: float = 1.0  # the normalised SDF domain is [-1, 1]^3
