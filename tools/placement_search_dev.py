@@ -19,6 +19,8 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
     python tools/placement_search_dev.py compare shipped --known known_fp32  # vs a reference
     python tools/placement_search_dev.py fit known_thin --seed 0 --placement '{"mode": "known"}' \\
         --patches '{"offsets": [0.01, -0.0025]}'                    # recon.yaml patches: too
+    python tools/placement_search_dev.py fit known_mirror --seed 0 --placement '{"mode": "known"}' \\
+        --mirror                                   # + mirror images of the patches (symmetry)
     python tools/placement_search_dev.py targets --seed 0    # fit samples' targets vs the truth
     python tools/placement_search_dev.py section ycb:024_bowl --seed 0 --output bowl.png \\
         --patches '{}' '{"offsets": [0.01, -0.0025]}'       # cross-sections of known fits
@@ -106,7 +108,28 @@ def _recon_config(placement: dict | None = None, patches: dict | None = None):
         patches=dataclasses.replace(config.patches, **_tuples(patches or {})))
 
 
-def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
+# Mirror planes (the axis each one flips) of the categories' canonical frames (+Y up;
+# canonical.py: mug handles along +X, so mugs are symmetric in z; bottles, jars and bowls in x
+# and z about the box centre). Cameras are left out: their lenses need not be centred.
+MIRROR_AXES = {"mug": (2,), "bottle": (0, 2), "jar": (0, 2), "bowl": (0, 2)}
+
+
+def _mirror_copies(recon, patch, category: str) -> None:
+    """Add the mirror images of one stored patch (normalised frame = the true one: known
+    placement only) through the category's symmetry planes, as extra touches: a symmetry prior
+    for the sides the arm does not reach (session 17 experiment, not in recon)."""
+    from touchsdf_recon.reconstructor import Patch
+
+    axes = MIRROR_AXES.get(category, ())
+    flips = [(a,) for a in axes] + ([tuple(axes)] if len(axes) == 2 else [])
+    for k, flip in enumerate(flips, start=1):
+        m = np.ones(3)
+        m[list(flip)] = -1.0
+        recon.restore_patch(Patch(patch.touch_id + 1_000_000 * k, patch.points * m,
+                                  patch.normals * m, patch.sdf.copy()))
+
+
+def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> dict:
     import torch
 
     torch.set_num_threads(1)
@@ -115,7 +138,7 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
     from touchsdf_recon.reconstructor import Reconstructor
     from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 
-    path, placement, patches, from_truth, error, seed, checkpoints = job
+    path, placement, patches, from_truth, error, seed, checkpoints, mirror = job
     with open(path, "rb") as fh:
         d = pickle.load(fh)
     values = {"mode": "estimate", **placement}
@@ -129,6 +152,10 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int]]) -> dict:
     t0 = time.perf_counter()
     for count, (touch_id, points, normals, offsets) in enumerate(d["patches"], start=1):
         recon.add_patch(touch_id, points, normals, offsets)
+        if mirror:
+            from touchsdf_objects.objects import spec_category
+
+            _mirror_copies(recon, recon.patches[touch_id], spec_category(d["spec"]))
         if count in checkpoints and count < len(d["patches"]):  # the chain before the last
             recon.fit()
     fit = recon.fit()
@@ -287,6 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--patches", default="{}",
                    help='JSON of recon.yaml patches: overrides (e.g. {"offsets": [0.01, -0.0025]})')
     f.add_argument("--from-truth", action="store_true", help="told = the true placement")
+    f.add_argument("--mirror", action="store_true",
+                   help="add each patch's mirror images through its category's symmetry planes "
+                   "(MIRROR_AXES; known placement only)")
     f.add_argument("--checkpoints", type=int, nargs="*", default=[],
                    help="touch counts fitted before the last (a chain, as in evaluate --touches "
                    "or a live graph whose fits land at these counts); default: one fit")
@@ -322,6 +352,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(line, flush=True)
             return 0
         placement, patches = json.loads(args.placement), json.loads(args.patches)
+        if args.mirror and placement.get("mode") != "known":
+            raise ValueError('--mirror needs the true frame: --placement \'{"mode": "known"}\'')
         paths = [_touches_path(s, args.error, args.seed) for s in args.objects]
         missing = [p.name for p in paths if not p.is_file()]
         if missing:
@@ -330,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         with ProcessPoolExecutor(args.workers) as pool:
             jobs = [(p, placement, patches, args.from_truth, args.error, args.seed,
-                     set(args.checkpoints)) for p in paths]
+                     set(args.checkpoints), args.mirror) for p in paths]
             for r in pool.map(_fit_one, jobs):
                 rows.append(r)  # printed as they come, in order: a stopped run shows its rows
                 print(f"{r['object']:24s} CD30k {r['cd30k']:.5f} F@1% {r['f1']:.2f} loss "
