@@ -1,7 +1,7 @@
 """Real objects: spec options, the Z-up default, canonical yaw, augmentation, scan clean-up.
 
-Uses the meshes on disk (pybullet_data's Z-up mug_col.obj and mug.obj, procedural objects, synthetic
-meshes); the registry downloads are exercised by tests marked `network` only.
+Uses the meshes on disk (pybullet_data's Z-up mug_col.obj and mug.obj, procedural objects,
+synthetic meshes); the registry downloads are exercised by tests marked `network` only.
 """
 
 from __future__ import annotations

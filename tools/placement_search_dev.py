@@ -19,8 +19,8 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
     python tools/placement_search_dev.py compare shipped --known known_fp32  # vs a reference
     python tools/placement_search_dev.py fit known_thin --seed 0 --placement '{"mode": "known"}' \\
         --patches '{"offsets": [0.01, -0.0025]}'                    # recon.yaml patches: too
-    python tools/placement_search_dev.py fit known_mirror --seed 0 --placement '{"mode": "known"}' \\
-        --mirror                                   # + mirror images of the patches (symmetry)
+    python tools/placement_search_dev.py fit known_mirror --seed 0 --mirror \\
+        --placement '{"mode": "known"}'            # + mirror images of the patches (symmetry)
     python tools/placement_search_dev.py targets --seed 0    # fit samples' targets vs the truth
     python tools/placement_search_dev.py section ycb:024_bowl --seed 0 --output bowl.png \\
         --patches '{}' '{"offsets": [0.01, -0.0025]}'       # cross-sections of known fits
@@ -149,13 +149,15 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> di
             else told_placement(d["truth_pose"], d["truth_scale"], PlacementError.parse(error),
                                 seed, d["spec"], 0.0))
     recon.set_object(*told)
+    if mirror:
+        from touchsdf_objects.objects import spec_category
+
+        category = spec_category(d["spec"])
     t0 = time.perf_counter()
     for count, (touch_id, points, normals, offsets) in enumerate(d["patches"], start=1):
         recon.add_patch(touch_id, points, normals, offsets)
         if mirror:
-            from touchsdf_objects.objects import spec_category
-
-            _mirror_copies(recon, recon.patches[touch_id], spec_category(d["spec"]))
+            _mirror_copies(recon, recon.patches[touch_id], category)
         if count in checkpoints and count < len(d["patches"]):  # the chain before the last
             recon.fit()
     fit = recon.fit()
@@ -348,7 +350,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "collect":
             with ProcessPoolExecutor(args.workers) as pool:
-                for line in pool.map(_collect_one, [(s, args.error, args.seed) for s in args.objects]):
+                jobs = [(s, args.error, args.seed) for s in args.objects]
+                for line in pool.map(_collect_one, jobs):
                     print(line, flush=True)
             return 0
         placement, patches = json.loads(args.placement), json.loads(args.patches)
