@@ -6,6 +6,9 @@
 #   nohup bash tools/regenerate_results.sh > runs/regenerate.log 2>&1 &
 # EXTRA_PRIORS: model folders to compare with the shipped one (real test split, unseen objects).
 # ONLY: a regular expression of the step names to run (default: all), e.g. ONLY='real|unseen$'.
+# REDO_OBJECTS: rerun only these objects' runs of each evaluate step (its output folder + _redo,
+# no gallery) and splice their rows into the committed tables (tools/replace_rows.py), e.g. after
+# one mesh was mended: REDO_OBJECTS=pybullet:mug ONLY='^placement_' bash tools/regenerate_...
 set -euo pipefail
 cd "$(dirname "$0")/.."
 set +u; source env.sh >/dev/null; set -u
@@ -19,6 +22,25 @@ timed() {  # timed NAME COMMAND...: run, log the wall time
   RAN=0
   if [[ -n "${ONLY:-}" && ! "$name" =~ $ONLY ]]; then echo "== $name: skipped (ONLY)"; return; fi
   RAN=1
+  if [[ -n "${REDO_OBJECTS:-}" ]]; then
+    if [[ "$1" != evaluate ]]; then echo "== $name: skipped (REDO_OBJECTS)"; RAN=0; return; fi
+    local args=() skip=""
+    for a in "$@"; do  # the objects swapped for REDO_OBJECTS, the output moved aside
+      case "$skip" in
+        instances) args+=(none); skip=""; continue ;;
+        drop) skip=""; continue ;;
+        output) args+=("${a}_redo"); skip=""; continue ;;
+      esac
+      case "$a" in
+        --instances) args+=("$a"); skip=instances ;;
+        --real|--gallery) skip=drop ;;
+        --output) args+=("$a"); skip=output ;;
+        *) args+=("$a") ;;
+      esac
+    done
+    # shellcheck disable=SC2206
+    set -- "${args[@]}" --objects $REDO_OBJECTS
+  fi
   local t0=$SECONDS
   echo "== $name: $*"
   "$@"
@@ -27,7 +49,9 @@ timed() {  # timed NAME COMMAND...: run, log the wall time
 
 keep() {  # keep SRC DST: copy a result into docs/ when the step before it ran (an older run's
   # file in runs/ must not overwrite the committed table of a step that was skipped)
-  if [[ "$RAN" == 1 && -f "$1" ]]; then cp "$1" "$2"; fi
+  if [[ "$RAN" == 1 && -n "${REDO_OBJECTS:-}" ]]; then
+    python tools/replace_rows.py --rows "$(dirname "$1")_redo/$(basename "$1")" --into "$2"
+  elif [[ "$RAN" == 1 && -f "$1" ]]; then cp "$1" "$2"; fi
 }
 
 TOUCHES="1 5 10 20 40"
