@@ -3,7 +3,8 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
 RUN := source env.sh &&
-PYTEST_ARGS ?=
+# the 25 slowest tests are listed at the end of a run: where CI's time goes
+PYTEST_ARGS ?= --durations=25
 OUT ?= out
 DEMO_ARGS ?=
 
