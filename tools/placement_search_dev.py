@@ -24,6 +24,8 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
     python tools/placement_search_dev.py targets --seed 0    # fit samples' targets vs the truth
     python tools/placement_search_dev.py section ycb:024_bowl --seed 0 --output bowl.png \\
         --patches '{}' '{"offsets": [0.01, -0.0025]}'       # cross-sections of known fits
+    python tools/placement_search_dev.py basin guitar:1001 mug:1001 --seed 0  # how far off a
+                                              # start may be (the truth moved along one axis)
 
 Files go to runs/placement_search_dev/ (gitignored). Seed 0's known-placement reference is
 docs/results/placement_known.csv; other seeds need `fit known` first.
@@ -35,6 +37,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import pickle
 import sys
 import time
@@ -170,7 +173,22 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> di
     lv, lf = largest_component(vertices, mesh.faces)
     largest = (mesh_metrics(lv, lf, d["vertices"], d["faces"], 0) if len(lf) < len(mesh.faces)
                else m)
+    # the fitted shape's own box in its object frame: training shapes have diagonal 1 and
+    # centre 0 there, so a shape larger than that stands for a larger object than sigma says
+    ov, of = largest_component(np.asarray(mesh.vertices, dtype=np.float64), mesh.faces)
+    box = ov[np.unique(of)].min(0), ov[np.unique(of)].max(0)
+    survivors = []  # every hypothesis the fit kept, best first: its loss and placement error
+    kept = list(recon.hypotheses)
+    for h in kept:
+        recon.hypotheses = [h]
+        survivors.append({"loss_m": h.loss * told[1],
+                          **placement_error_of(*recon.placement(), d["truth_pose"],
+                                               d["truth_scale"])})
+    recon.hypotheses = kept
     return {"object": d["spec"], "cd30k": m["chamfer_distance_30k"], "f1": m["fscore_1pct"],
+            "survivors": survivors,
+            "shape_diag": float(np.linalg.norm(box[1] - box[0])),
+            "shape_centre": ((box[0] + box[1]) / 2).tolist(),
             "cd30k_largest": largest["chamfer_distance_30k"], "f1_largest": largest["fscore_1pct"],
             "fit_s": fit_s, "loss_m": fit.result.loss * told[1],  # told units -> metres
             **placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])}
@@ -211,6 +229,62 @@ def targets(seed: int, error: str, patches: dict) -> None:
         ends = [n_points + i * n_surface for i in range(len(offsets) + 1)]
         blocks = np.split(error_abs, ends[:-1]) if offsets else [error_abs]
         print(f"| {spec} | " + " | ".join(f"{b.mean():.5f}" for b in blocks) + " |", flush=True)
+
+
+BASIN_STARTS = ([("yaw", v) for v in (0, 10, 20, 30, 45, 90, 180)]
+                + [("offset_mm", v) for v in (5, 10, 20)]
+                + [("size", v) for v in (0.9, 0.95, 1.05, 1.1)])
+
+
+def basin(spec: str, seed: int, error: str, placement: dict) -> list[dict]:
+    """How far off a start of the joint fit may be and still reach the true placement: one fit
+    per start (the search's 300 + polish's 120 iterations, its matched code, standing on the
+    table), each start the truth moved along one axis (BASIN_STARTS: yaw in deg, an offset
+    along the table in mm, a size factor)."""
+    import torch
+
+    torch.set_num_threads(1)
+    from touchsdf_recon.placement import (
+        Hypothesis,
+        StartSamples,
+        fit_placement,
+        matched_codes,
+        registered_offsets,
+    )
+    from touchsdf_sim.placement_prior import placement_error_of
+
+    with open(_touches_path(spec, error, seed), "rb") as fh:
+        d = pickle.load(fh)
+    recon = _known_recon(d, _recon_config({"mode": "estimate", **placement}))
+    cfg = dataclasses.replace(recon.config.placement, offset_steps=1, survivors=1)
+    points, sdf, bound = recon.all_samples()
+    up = recon.up_normalised()
+    samples = StartSamples.pick(points, sdf, up, cfg.code_points, bound, cfg.seed)
+    a = np.cross(up, [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    rows = []
+    for axis, value in BASIN_STARTS:
+        h = Hypothesis(recon.mean_latent,
+                       yaw=math.radians(value) if axis == "yaw" else 0.0,
+                       delta=a * value / (1000 * recon.scale) if axis == "offset_mm"
+                       else np.zeros(3),
+                       log_scale=math.log(value) if axis == "size" else 0.0)
+        h = dataclasses.replace(h, latent=matched_codes(recon.decoder, recon.training_latents,
+                                                        samples, [h], recon.fit_config)[0])
+        h = registered_offsets(recon.decoder, samples, [h], recon.table_level(), cfg,
+                               recon.fit_config)[0]
+        fit = fit_placement(recon.decoder, points, sdf, up, [h], cfg, recon.fit_config,
+                            iterations=cfg.search_iterations + cfg.polish_iterations,
+                            lower_bound=bound, contact_points=recon.contact_points())
+        recon.hypotheses = fit.hypotheses
+        err = placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])
+        rows.append({"object": spec, "start": axis, "value": value,
+                     "loss_m": fit.best.loss * recon.scale, **err})
+        print(f"{spec:24s} start {axis} {value:>5}: loss {fit.best.loss * recon.scale * 1e6:6.1f}"
+              f" um, ends centre {err['placement_position_error_mm']:5.1f} mm size "
+              f"{err['placement_scale_error_pct']:6.1f} % yaw {err['placement_yaw_error_deg']:6.1f}"
+              " deg", flush=True)
+    return rows
 
 
 def section(spec: str, seed: int, error: str, variants: list[dict], output: Path) -> None:
@@ -322,6 +396,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--checkpoints", type=int, nargs="*", default=[],
                    help="touch counts fitted before the last (a chain, as in evaluate --touches "
                    "or a live graph whose fits land at these counts); default: one fit")
+    b = sub.add_parser("basin", help="joint fits from the truth moved along one axis at a time")
+    b.add_argument("objects", nargs="+", metavar="SPEC")
+    b.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     t = sub.add_parser("targets", help="the fit samples' target SDFs against the true SDF")
     t.add_argument("--patches", default="{}", help="JSON of recon.yaml patches: overrides")
     x = sub.add_parser("section", help="cross-sections of one object's known-placement fits")
@@ -329,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     x.add_argument("--patches", nargs="+", default=["{}"],
                    help="one JSON of recon.yaml patches: overrides per column")
     x.add_argument("--output", type=Path, required=True, help="PNG")
-    for p in (c, f, t, x):  # which collected touches (collect: which to collect)
+    for p in (c, f, t, x, b):  # which collected touches (collect: which to collect)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--error", default="0.02,0.2,any,0", help="told error POS,SCALE,YAW,TILT")
     k = sub.add_parser("compare", help="table of fitted variants over every draw")
@@ -341,6 +418,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "section":
             section(args.object, args.seed, args.error, [json.loads(v) for v in args.patches],
                     args.output)
+            return 0
+        if args.command == "basin":
+            rows = [r for spec in args.objects
+                    for r in basin(spec, args.seed, args.error, json.loads(args.placement))]
+            OUT.mkdir(parents=True, exist_ok=True)
+            (OUT / f"basin_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
             return 0
         if args.command == "targets":
             targets(args.seed, args.error, json.loads(args.patches))
