@@ -16,6 +16,7 @@ from touchsdf_recon.placement import (
     PlacementConfig,
     StartSamples,
     best_starts,
+    fit_placement,
     fresh_hypotheses,
     horizontal_axes,
     matched_codes,
@@ -302,6 +303,39 @@ def test_a_polished_search_ends_lower_and_counts_its_iterations() -> None:
         f"iterations {results[60].iterations}, expected {results[0].iterations} + 60")
     assert results[60].loss < results[0].loss, (
         f"polished loss {results[60].loss:.6f} not below the search's {results[0].loss:.6f}")
+
+
+@pytest.mark.parametrize("rematch_rungs", [1, 9])
+def test_codes_restart_where_each_hypothesis_has_got_to_at_the_first_rungs_ends(
+        estimating_recon, rematch_rungs: int) -> None:
+    """8 starts halved to 2 in 3 rungs: at the end of the first ``rematch_rungs`` rungs (of the
+    2 that are followed by another) every hypothesis left is handed to ``rematch`` at the
+    placement it has reached, and goes on from the code it returns (held here by a latent step
+    too small to move it)."""
+    recon = estimating_recon
+    obj, _ = _placed("mug:0")
+    points, sdf = _near_surface(obj, seed=1)
+    up = recon.up_normalised()
+    config = dataclasses.replace(recon.config.placement, yaw_hypotheses=4,
+                                 scale_hypotheses=(0.9, 1.1), survivors=2, search_iterations=60,
+                                 rematch_rungs=rematch_rungs, lr_latent=1e-9,
+                                 lr_latent_warm=1e-9, window=5)
+    starts = fresh_hypotheses(config, recon.mean_latent)
+    code = recon.training_latents[recon.training_object_ids.index("mug:0")]
+    calls: list[list[Hypothesis]] = []
+
+    def rematch(reached: list[Hypothesis]) -> list[torch.Tensor]:
+        calls.append(reached)
+        return [code.clone() for _ in reached]
+
+    fit = fit_placement(recon.decoder, points, sdf, up, starts, config, recon.fit_config,
+                        rematch=rematch)
+    assert [len(c) for c in calls] == [4, 2][:rematch_rungs], (
+        f"rematch called with {[len(c) for c in calls]} hypotheses")
+    moved = [h for h in calls[0] if all(abs(h.yaw - s.yaw) > 1e-6 for s in starts)]
+    assert moved, "rematch must see the placements reached, not the starts"
+    for h in fit.hypotheses:
+        assert torch.allclose(h.latent, code, atol=1e-5), "the survivors do not go on from the code"
 
 
 def test_known_placement_ignores_the_hypotheses() -> None:

@@ -54,6 +54,10 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
                            # one runs when the touch count has doubled since the last
   polish_iterations: 120   # ... then its survivors alone, warm, in the same fit (the halving's
                            # last rung gives them 60); 0: off (results.md measures both)
+  rematch_rungs: 0         # at the first N rungs' ends of a search every hypothesis restarts its
+                           # code from the training code matched at the placement it reached
+                           # (0: off, mixed over three draws: results.md;
+                           # ablations/recon_placement_rematch.yaml)
   refine_iterations: 120   # a fit of the survivors alone
   points_per_hypothesis: 384  # fit samples per hypothesis per iteration
   max_translation: 0.4     # |offset| per axis from the told centre (normalised; 0.1 = 2 cm at 0.2 m)

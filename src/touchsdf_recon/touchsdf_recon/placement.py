@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,6 +66,12 @@ class PlacementConfig:
     # the next fit would, warm): the halving's last rung gives them only its share. 0: off
     # (better by every measure over three draws with 120: results.md, "Placement from touch")
     polish_iterations: int = 120
+    # at the first this many rungs' ends of a search, every hypothesis left restarts its code
+    # from the training code that best explains the samples at the placement it has reached
+    # (the placement converges from a start 30 deg off, the code it dragged along does not);
+    # 0: off (mixed over three draws, better procedural F@1%, worse real ratios: results.md,
+    # "Placement from touch")
+    rematch_rungs: int = 0
     # a search's first iterations move only the placement of the fresh hypotheses, their codes
     # held (a rigid registration of each start's shape), then codes and placement together;
     # 0: off (60 measured worse on real objects: results.md, "Placement from touch")
@@ -107,8 +114,8 @@ class PlacementConfig:
                              ">= 0")
         if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
             raise ValueError("search_iterations, refine_iterations and window must be >= 1")
-        if self.polish_iterations < 0:
-            raise ValueError("polish_iterations must be >= 0 (0: off)")
+        if self.polish_iterations < 0 or self.rematch_rungs < 0:
+            raise ValueError("polish_iterations and rematch_rungs must be >= 0 (0: off)")
         if not self.scale_hypotheses or not all(
                 1 / self.max_scale_change <= x <= self.max_scale_change
                 for x in self.scale_hypotheses):
@@ -320,7 +327,9 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
                   fit_config: FitConfig, iterations: int | None = None,
                   lower_bound: np.ndarray | None = None,
                   contact_points: np.ndarray | None = None,
-                  should_stop: StopCheck = None) -> PlacementFit:
+                  should_stop: StopCheck = None,
+                  rematch: Callable[[list[Hypothesis]], list[torch.Tensor]] | None = None
+                  ) -> PlacementFit:
     """Jointly fit latent and placement of every start; successive halving down to
     ``config.survivors``; returns them best first, each with its loss on all samples.
 
@@ -330,7 +339,9 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     the table where the object must rest (the smallest SDF among them is pulled to <= 0).
     ``iterations``: total budget (default: search_iterations when a start is fresh, else
     refine_iterations). ``should_stop`` is asked once per iteration; True raises
-    :class:`~touchsdf_recon.latent_fit.FitCancelledError`.
+    :class:`~touchsdf_recon.latent_fit.FitCancelledError`. ``rematch`` (with
+    ``config.rematch_rungs``) gives each hypothesis a fresh code for the placement it has
+    reached (matched_codes), at the end of the first rematch_rungs rungs.
     """
     if not starts:
         raise ValueError("fit_placement needs at least one starting hypothesis")
@@ -432,8 +443,16 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         alive = [alive[i] for i in order.tolist()]
         warm = warm[order]
         with torch.no_grad():
-            latent = latent[order].clone().requires_grad_(True)
-            pose = [t[order].clone().requires_grad_(True) for t in pose]
+            latent = latent[order].clone()
+            pose = [t[order].clone() for t in pose]
+            if rematch is not None and rung <= config.rematch_rungs:
+                reached = [Hypothesis(latent[i], delta=pose[0][i].double().numpy(),
+                                      yaw=float(pose[1][i]), tilt=pose[2][i].double().numpy(),
+                                      log_scale=float(pose[3][i])) for i in range(len(alive))]
+                latent = torch.stack([c.float() for c in rematch(reached)])
+                warm = torch.zeros_like(warm)  # fresh codes: the fresh step size
+        latent.requires_grad_(True)
+        pose = [t.requires_grad_(True) for t in pose]
 
     # final loss of every survivor on all samples (a fixed subset beyond full_pass_points)
     with torch.no_grad():

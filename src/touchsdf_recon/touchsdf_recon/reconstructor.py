@@ -381,6 +381,7 @@ class Reconstructor:
         n = len(self.patches)
         t0 = time.perf_counter()
         starts = list(self.hypotheses) if warm_start else []
+        rematch = None
         if not starts or n >= 2 * self.searched_at:
             samples = StartSamples.pick(points, sdf, self.up_normalised(), cfg.code_points,
                                         bound, cfg.seed)
@@ -397,11 +398,15 @@ class Reconstructor:
                                 cfg.fresh_keep_per_yaw)
             starts += fresh
             self.searched_at = n
+            if cfg.rematch_rungs:
+                def rematch(reached: list[Hypothesis], samples=samples) -> list[torch.Tensor]:
+                    return matched_codes(self.decoder, self.training_latents, samples, reached,
+                                         self.fit_config)
         contact = self.contact_points() if cfg.on_table and cfg.contact_weight > 0 else None
         stop = self.stop_requested.is_set
         pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
                              self.fit_config, lower_bound=bound, contact_points=contact,
-                             should_stop=stop)
+                             should_stop=stop, rematch=rematch)
         if pfit.searched and cfg.polish_iterations > 0:  # the survivors, warm, a while longer
             polished = fit_placement(self.decoder, points, sdf, self.up_normalised(),
                                      pfit.hypotheses, cfg, self.fit_config,
