@@ -24,16 +24,14 @@ timed() {  # timed NAME COMMAND...: run, log the wall time
   RAN=1
   if [[ -n "${REDO_OBJECTS:-}" ]]; then
     if [[ "$1" != evaluate ]]; then echo "== $name: skipped (REDO_OBJECTS)"; RAN=0; return; fi
-    local args=() skip=""
-    for a in "$@"; do  # the objects swapped for REDO_OBJECTS, the output moved aside
+    local args=("$1" --instances none) skip=""  # evaluate's default instances are objects too
+    for a in "${@:2}"; do  # the objects swapped for REDO_OBJECTS, the output moved aside
       case "$skip" in
-        instances) args+=(none); skip=""; continue ;;
         drop) skip=""; continue ;;
         output) args+=("${a}_redo"); skip=""; continue ;;
       esac
       case "$a" in
-        --instances) args+=("$a"); skip=instances ;;
-        --real|--gallery) skip=drop ;;
+        --instances|--real|--gallery) skip=drop ;;
         --output) args+=("$a"); skip=output ;;
         *) args+=("$a") ;;
       esac
