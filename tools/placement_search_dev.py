@@ -169,22 +169,19 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> di
     vertices = normalised_vertices(recon.to_world(mesh.vertices), d["truth_pose"],
                                    d["truth_scale"])
     m = mesh_metrics(vertices, mesh.faces, d["vertices"], d["faces"], 0)
-    # the same mesh without its floating blobs (final_meshing keep_largest_component)
-    lv, lf = largest_component(vertices, mesh.faces)
+    # the same mesh without its floating blobs (final_meshing keep_largest_component), found
+    # once in the object frame
+    ov, lf = largest_component(np.asarray(mesh.vertices, dtype=np.float64), mesh.faces)
+    lv = normalised_vertices(recon.to_world(ov), d["truth_pose"], d["truth_scale"])
     largest = (mesh_metrics(lv, lf, d["vertices"], d["faces"], 0) if len(lf) < len(mesh.faces)
                else m)
     # the fitted shape's own box in its object frame: training shapes have diagonal 1 and
     # centre 0 there, so a shape larger than that stands for a larger object than sigma says
-    ov, of = largest_component(np.asarray(mesh.vertices, dtype=np.float64), mesh.faces)
-    box = ov[np.unique(of)].min(0), ov[np.unique(of)].max(0)
-    survivors = []  # every hypothesis the fit kept, best first: its loss and placement error
-    kept = list(recon.hypotheses)
-    for h in kept:
-        recon.hypotheses = [h]
-        survivors.append({"loss_m": h.loss * told[1],
-                          **placement_error_of(*recon.placement(), d["truth_pose"],
-                                               d["truth_scale"])})
-    recon.hypotheses = kept
+    box = ov.min(0), ov.max(0)
+    # every hypothesis the fit kept, best first: its loss and placement error
+    survivors = [{"loss_m": h.loss * told[1],
+                  **placement_error_of(*recon.placement(h), d["truth_pose"], d["truth_scale"])}
+                 for h in recon.hypotheses]
     return {"object": d["spec"], "cd30k": m["chamfer_distance_30k"], "f1": m["fscore_1pct"],
             "survivors": survivors,
             "shape_diag": float(np.linalg.norm(box[1] - box[0])),
@@ -276,8 +273,7 @@ def basin(spec: str, seed: int, error: str, placement: dict) -> list[dict]:
         fit = fit_placement(recon.decoder, points, sdf, up, [h], cfg, recon.fit_config,
                             iterations=cfg.search_iterations + cfg.polish_iterations,
                             lower_bound=bound, contact_points=recon.contact_points())
-        recon.hypotheses = fit.hypotheses
-        err = placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])
+        err = placement_error_of(*recon.placement(fit.best), d["truth_pose"], d["truth_scale"])
         rows.append({"object": spec, "start": axis, "value": value,
                      "loss_m": fit.best.loss * recon.scale, **err})
         print(f"{spec:24s} start {axis} {value:>5}: loss {fit.best.loss * recon.scale * 1e6:6.1f}"

@@ -157,12 +157,13 @@ class Reconstructor:
         """The table normal (world +z) in the told normalised frame."""
         return self.pose[:3, :3].T @ np.array([0.0, 0.0, 1.0])
 
-    def placement(self) -> tuple[np.ndarray, float]:
+    def placement(self, hypothesis: Hypothesis | None = None) -> tuple[np.ndarray, float]:
         """(4x4 pose, scale m) of the object frame in the world: the told placement, or with
-        ``placement: estimate`` the best hypothesis of the last fit composed with it."""
-        if not (self.estimating and self.hypotheses):
+        ``placement: estimate`` the best hypothesis of the last fit (or ``hypothesis``)
+        composed with it."""
+        if not (self.estimating and (self.hypotheses or hypothesis is not None)):
             return self.pose.copy(), self.scale
-        best = self.hypotheses[0]
+        best = self.hypotheses[0] if hypothesis is None else hypothesis
         rel = best.matrix(self.up_normalised())  # object -> told frame
         sigma = float(np.exp(best.log_scale))
         pose = np.eye(4)
