@@ -338,6 +338,42 @@ def test_codes_restart_where_each_hypothesis_has_got_to_at_the_first_rungs_ends(
         assert torch.allclose(h.latent, code, atol=1e-5), "the survivors do not go on from the code"
 
 
+@pytest.mark.parametrize("restart", ["better", "worse"])
+def test_restarted_codes_compete_with_the_codes_they_replace(estimating_recon,
+                                                             restart: str) -> None:
+    """With rematch_compete the copies restarted at the first rung's end join the 4 hypotheses
+    left (8 again), and the halving keeps whichever explain the samples better: the object's own
+    training code wins over the mean code the starts hold, a wild code (10x the codes' spread,
+    its regulariser alone larger than any fit loss) loses to it."""
+    recon = estimating_recon
+    obj, _ = _placed("mug:0")
+    points, sdf = _near_surface(obj, seed=1)
+    config = dataclasses.replace(recon.config.placement, yaw_hypotheses=4,
+                                 scale_hypotheses=(0.9, 1.1), survivors=2, search_iterations=60,
+                                 rematch_rungs=1, rematch_compete=True, lr_latent=1e-9,
+                                 lr_latent_warm=1e-9, window=5)
+    starts = fresh_hypotheses(config, recon.mean_latent)
+    own = recon.training_latents[recon.training_object_ids.index("mug:0")]
+    wild = recon.mean_latent + 10 * recon.training_latents.std(dim=0) * torch.randn(
+        own.shape, generator=torch.Generator().manual_seed(0))
+    code = own if restart == "better" else wild
+    calls: list[int] = []
+
+    def rematch(reached: list[Hypothesis]) -> list[torch.Tensor]:
+        calls.append(len(reached))
+        return [code.clone() for _ in reached]
+
+    fit = fit_placement(recon.decoder, points, sdf, recon.up_normalised(), starts, config,
+                        recon.fit_config, rematch=rematch)
+    assert calls == [4], f"rematch called with {calls} hypotheses, expected once with 4"
+    assert len(fit.hypotheses) == 2
+    expected = own if restart == "better" else recon.mean_latent
+    for h in fit.hypotheses:
+        assert torch.allclose(h.latent, expected.float(), atol=1e-5), (
+            f"a survivor's code is not the {'restarted' if restart == 'better' else 'start'} "
+            f"code: the halving did not choose by loss between the copies and the originals")
+
+
 def test_known_placement_ignores_the_hypotheses() -> None:
     config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
     assert config.placement.mode == "known", "the shipped config keeps the told placement"

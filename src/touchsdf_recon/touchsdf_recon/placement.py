@@ -72,6 +72,10 @@ class PlacementConfig:
     # 0: off (mixed over three draws, better procedural F@1%, worse real ratios: results.md,
     # "Placement from touch")
     rematch_rungs: int = 0
+    # with rematch_rungs: the restarted copies join the hypotheses beside the ones they were
+    # copied from, and the halving keeps whichever explain the touches better (the restart
+    # helps where the code went wrong, hurts where it had not: results.md); false: replace them
+    rematch_compete: bool = False
     # a search's first iterations move only the placement of the fresh hypotheses, their codes
     # held (a rigid registration of each start's shape), then codes and placement together;
     # 0: off (60 measured worse on real objects: results.md, "Placement from touch")
@@ -446,11 +450,16 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
             latent = latent[order].clone()
             pose = [t[order].clone() for t in pose]
             if rematch is not None and rung <= config.rematch_rungs:
-                reached = [Hypothesis(latent[i], delta=pose[0][i].double().numpy(),
-                                      yaw=float(pose[1][i]), tilt=pose[2][i].double().numpy(),
-                                      log_scale=float(pose[3][i])) for i in range(len(alive))]
-                latent = torch.stack([c.float() for c in rematch(reached)])
-                warm = torch.zeros_like(warm)  # fresh codes: the fresh step size
+                codes = torch.stack([c.float() for c in rematch(_batched_hypotheses(latent,
+                                                                                    pose))])
+                fresh = torch.zeros_like(warm)  # fresh codes: the fresh step size
+                if config.rematch_compete:
+                    alive = alive + alive
+                    latent = torch.cat([latent, codes])
+                    pose = [torch.cat([t, t]) for t in pose]
+                    warm = torch.cat([warm, fresh])
+                else:
+                    latent, warm = codes, fresh
         latent.requires_grad_(True)
         pose = [t.requires_grad_(True) for t in pose]
 
@@ -469,16 +478,23 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         if contact is not None:
             lowest = told_sdf(contact, pose, latent).min(dim=1).values
             finals += config.contact_weight * torch.relu(lowest)
-    out = []
-    for i in range(len(alive)):
-        out.append(Hypothesis(
-            latent=latent[i].detach().clone(), delta=pose[0][i].detach().double().numpy(),
-            yaw=float(pose[1][i].detach()) % (2 * math.pi), tilt=pose[2][i].detach().double().numpy(),
-            log_scale=float(pose[3][i].detach()), loss=float(finals[i]), warm=True))
-    out.sort(key=lambda h: h.loss)
+    out = sorted(_batched_hypotheses(latent, pose, finals), key=lambda h: h.loss)
     if not all(math.isfinite(h.loss) for h in out):
         raise ValueError("placement fit diverged (non-finite loss)")
     return PlacementFit(out[: config.survivors], total, time.perf_counter() - t0, searched)
+
+
+def _batched_hypotheses(latent: torch.Tensor, pose: list[torch.Tensor],
+                        losses: torch.Tensor | None = None) -> list[Hypothesis]:
+    """The hypotheses of a batched fit's state: latent (K, D), pose (delta (K, 3), yaw (K,),
+    tilt (K, 2), log scale (K,)), with their losses (K,) where given; warm, yaw in [0, 2 pi)."""
+    latent = latent.detach()
+    delta, yaw, tilt, log_s = (t.detach() for t in pose)
+    return [Hypothesis(latent=latent[i].clone(), delta=delta[i].double().numpy(),
+                       yaw=float(yaw[i]) % (2 * math.pi), tilt=tilt[i].double().numpy(),
+                       log_scale=float(log_s[i]),
+                       loss=math.inf if losses is None else float(losses[i]), warm=True)
+            for i in range(len(latent))]
 
 
 def _adam_step_scaled(opt: torch.optim.Adam, latent: torch.Tensor, lr: torch.Tensor) -> None:
