@@ -55,6 +55,17 @@ def test_a_column_a_newer_evaluate_adds_is_appended_blank_elsewhere(tmp_path: Pa
     assert [r["fit_precision"] for r in rows] == ["", "float32"]
 
 
+def test_a_key_column_only_the_rerun_has_does_not_split_the_runs(tmp_path: Path) -> None:
+    """A table made before evaluate wrote `strategy` still takes its rows' reruns."""
+    table = _write(tmp_path / "table.csv", [_row("a:1", 20, 0.1), _row("b:1", 20, 0.2)])
+    rerun = _write(tmp_path / "rerun.csv", [_row("b:1", 20, 0.5, strategy="random")],
+                   FIELDS + ["strategy"])
+    assert replace_rows.replace_rows(rerun, table) == 1
+    rows = _read(table)
+    assert [(r["object"], r["chamfer_distance_30k"], r["strategy"]) for r in rows] == [
+        ("a:1", "0.1", ""), ("b:1", "0.5", "random")], rows
+
+
 @pytest.mark.parametrize("case", ["no match", "missing column", "empty"])
 def test_a_rerun_that_does_not_fit_the_table_fails_and_leaves_it_alone(
         tmp_path: Path, case: str, capsys: pytest.CaptureFixture[str]) -> None:

@@ -40,8 +40,11 @@ def replace_rows(rows_path: Path, table_path: Path) -> int:
     missing = [f for f in fields if f not in new_fields]
     if missing:
         raise ValueError(f"{rows_path} lacks columns of {table_path}: {', '.join(missing)}")
-    fields += [f for f in new_fields if f not in fields]  # a newer evaluate's: blank before
+    # the run key of the table's own columns: a key column only the rerun has (a newer
+    # evaluate's, say `strategy` before active touch) is blank in the old rows, and all old
+    # runs were of its one former kind
     key_fields = [k for k in RUN_KEY if k in fields]
+    fields += [f for f in new_fields if f not in fields]  # a newer evaluate's: blank before
     index: dict[tuple, list[int]] = {}
     for i, row in enumerate(rows):
         index.setdefault(tuple(row[k] for k in key_fields), []).append(i)
@@ -67,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         n = replace_rows(args.rows, args.into)
-    except (OSError, ValueError, KeyError) as err:
+    except (OSError, ValueError) as err:
         print(f"replace_rows: error: {err}", file=sys.stderr)
         return 1
     print(f"replace_rows: {n} rows of {args.into} replaced from {args.rows}")
