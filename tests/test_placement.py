@@ -374,6 +374,33 @@ def test_restarted_codes_compete_with_the_codes_they_replace(estimating_recon,
             f"code: the halving did not choose by loss between the copies and the originals")
 
 
+def test_the_rung_observer_sees_every_start_then_each_rung_before_its_halving(
+        estimating_recon) -> None:
+    """8 starts halved to 2 in 3 rungs: the observer sees the 8 starts (rung 0), then 8, 4 and
+    2 hypotheses with finite windowed losses, each descending from a start that was still there
+    a rung before, and the last rung's are the fit's survivors."""
+    recon = estimating_recon
+    obj, _ = _placed("mug:0")
+    points, sdf = _near_surface(obj, seed=1)
+    config = dataclasses.replace(recon.config.placement, yaw_hypotheses=4,
+                                 scale_hypotheses=(0.9, 1.1), survivors=2, search_iterations=30,
+                                 window=5)
+    starts = fresh_hypotheses(config, recon.mean_latent)
+    seen: list[tuple[int, list[int], list[Hypothesis]]] = []
+    fit = fit_placement(recon.decoder, points, sdf, recon.up_normalised(), starts, config,
+                        recon.fit_config, on_rung=lambda *a: seen.append(a))
+    assert [(r, len(o)) for r, o, _ in seen] == [(0, 8), (1, 8), (2, 4), (3, 2)], (
+        f"(rung, hypotheses) seen: {[(r, len(o)) for r, o, _ in seen]}")
+    assert seen[0][1] == list(range(8)) and all(
+        a is b for a, b in zip(seen[0][2], starts, strict=True)), "rung 0 is not the starts"
+    for (_, before, _), (rung, origins, hyps) in zip(seen, seen[1:], strict=False):
+        assert set(origins) <= set(before), f"rung {rung} has hypotheses from gone starts"
+        assert all(math.isfinite(h.loss) and h.loss > 0 for h in hyps), f"rung {rung} losses"
+    last = {round(h.yaw, 6) for h in seen[-1][2]}
+    assert {round(h.yaw, 6) for h in fit.hypotheses} == last, (
+        "the survivors are not the last rung's hypotheses")
+
+
 def test_known_placement_ignores_the_hypotheses() -> None:
     config = dataclasses.replace(ReconConfig.from_yaml(), num_threads=1)
     assert config.placement.mode == "known", "the shipped config keeps the told placement"

@@ -26,6 +26,7 @@ same ones (identical to evaluate's: same seed, same touches, same told placement
         --patches '{}' '{"offsets": [0.01, -0.0025]}'       # cross-sections of known fits
     python tools/placement_search_dev.py basin guitar:1001 mug:1001 --seed 0  # how far off a
                                               # start may be (the truth moved along one axis)
+    python tools/placement_search_dev.py rungs guitar:1001 --seed 0  # each start at each rung
 
 Files go to runs/placement_search_dev/ (gitignored). Seed 0's known-placement reference is
 docs/results/placement_known.csv; other seeds need `fit known` first.
@@ -283,6 +284,72 @@ def basin(spec: str, seed: int, error: str, placement: dict) -> list[dict]:
     return rows
 
 
+def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
+    """Where one search loses the truth: every start's placement error at each rung's end (the
+    halving's windowed loss beside it), the same told placement and touches as `fit`."""
+    import torch
+
+    torch.set_num_threads(1)
+    from touchsdf_recon.reconstructor import Reconstructor
+    from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
+
+    with open(_touches_path(spec, error, seed), "rb") as fh:
+        d = pickle.load(fh)
+    recon = Reconstructor(_recon_config({"mode": "estimate", **placement}))
+    told = told_placement(d["truth_pose"], d["truth_scale"], PlacementError.parse(error), seed,
+                          d["spec"], 0.0)
+    recon.set_object(*told)
+    trace: list[dict] = []
+    searching = [True]
+
+    def observe(rung: int, origins: list[int], hypotheses) -> None:
+        if rung == 0 and trace:  # a second fit (the polish) begins: the search is over
+            searching[0] = False
+        if not searching[0]:
+            return
+        for origin, h in zip(origins, hypotheses, strict=True):
+            err = placement_error_of(*recon.placement(h), d["truth_pose"], d["truth_scale"])
+            trace.append({"rung": rung, "start": origin, "loss_m": h.loss * told[1],
+                          "centre_mm": err["placement_position_error_mm"],
+                          "size_pct": err["placement_scale_error_pct"],
+                          "yaw_deg": err["placement_yaw_error_deg"]})
+
+    recon.on_placement_rung = observe
+    for touch_id, points, normals, offsets in d["patches"]:
+        recon.add_patch(touch_id, points, normals, offsets)
+    recon.fit()
+    final = placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])
+    starts = [t for t in trace if t["rung"] == 0]
+    # the start nearest the truth: within half the yaw spacing, then the nearest size
+    spacing = 360.0 / recon.config.placement.yaw_hypotheses
+    near = min(starts, key=lambda t: (t["yaw_deg"] > spacing / 2, abs(t["size_pct"]),
+                                      t["centre_mm"]))
+    told_err = placement_error_of(*told, d["truth_pose"], d["truth_scale"])
+    print(f"{spec} seed {seed}: told {_error_text(told_err)}; nearest start #{near['start']}: "
+          f"{_error_text(near)}")
+    for rung in sorted({t["rung"] for t in trace})[1:]:
+        rows = sorted((t for t in trace if t["rung"] == rung), key=lambda t: t["loss_m"])
+        nearest = [i for i, t in enumerate(rows) if t["start"] == near["start"]]
+        print(f"  rung {rung}: {len(rows)} hypotheses; the nearest start "
+              + (f"ranks {nearest[0] + 1} ({_error_text(rows[nearest[0]])}, loss "
+                 f"{rows[nearest[0]]['loss_m'] * 1e6:.0f} um)" if nearest else "is gone")
+              + f"; best #{rows[0]['start']} ({_error_text(rows[0])}, loss "
+              f"{rows[0]['loss_m'] * 1e6:.0f} um)")
+    print(f"  ends {_error_text(final)}")
+    return {"object": spec, "seed": seed, "nearest_start": near["start"], "trace": trace,
+            "final": final}
+
+
+def _error_text(err: dict) -> str:
+    """'12.3 mm, +4.5 %, 30 deg' from a placement error's (or a trace row's) fields."""
+    def get(*keys: str) -> float:
+        return next(err[k] for k in keys if k in err)
+
+    return (f"{get('centre_mm', 'placement_position_error_mm'):.1f} mm, "
+            f"{get('size_pct', 'placement_scale_error_pct'):+.1f} %, "
+            f"{get('yaw_deg', 'placement_yaw_error_deg'):.0f} deg")
+
+
 def section(spec: str, seed: int, error: str, variants: list[dict], output: Path) -> None:
     """Cross-sections of one object's known-placement fit (one column per patches: variant):
     the true surface (black), the fitted zero level (red) and the patch points within 0.01 of
@@ -397,12 +464,15 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     t = sub.add_parser("targets", help="the fit samples' target SDFs against the true SDF")
     t.add_argument("--patches", default="{}", help="JSON of recon.yaml patches: overrides")
+    r = sub.add_parser("rungs", help="every start's placement error at each rung of a search")
+    r.add_argument("objects", nargs="+", metavar="SPEC")
+    r.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     x = sub.add_parser("section", help="cross-sections of one object's known-placement fits")
     x.add_argument("object")
     x.add_argument("--patches", nargs="+", default=["{}"],
                    help="one JSON of recon.yaml patches: overrides per column")
     x.add_argument("--output", type=Path, required=True, help="PNG")
-    for p in (c, f, t, x, b):  # which collected touches (collect: which to collect)
+    for p in (c, f, t, x, b, r):  # which collected touches (collect: which to collect)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--error", default="0.02,0.2,any,0", help="told error POS,SCALE,YAW,TILT")
     k = sub.add_parser("compare", help="table of fitted variants over every draw")
@@ -420,6 +490,12 @@ def main(argv: list[str] | None = None) -> int:
                     for r in basin(spec, args.seed, args.error, json.loads(args.placement))]
             OUT.mkdir(parents=True, exist_ok=True)
             (OUT / f"basin_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
+            return 0
+        if args.command == "rungs":
+            out = [rungs(spec, args.seed, args.error, json.loads(args.placement))
+                   for spec in args.objects]
+            OUT.mkdir(parents=True, exist_ok=True)
+            (OUT / f"rungs_s{args.seed}.json").write_text(json.dumps(out, indent=1))
             return 0
         if args.command == "targets":
             targets(args.seed, args.error, json.loads(args.patches))

@@ -326,14 +326,20 @@ def best_starts(decoder: torch.nn.Module, samples: StartSamples, hypotheses: lis
     return [hypotheses[i] for i in sorted(chosen)]
 
 
+# fit_placement's diagnostic hook: the starts (rung 0), then after each rung (rung from 1, the
+# index in ``starts`` each hypothesis descends from, the hypotheses as they stand with their
+# windowed mean loss, before the halving)
+RungObserver = Callable[[int, list[int], list[Hypothesis]], None]
+
+
 def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
                   up: np.ndarray, starts: list[Hypothesis], config: PlacementConfig,
                   fit_config: FitConfig, iterations: int | None = None,
                   lower_bound: np.ndarray | None = None,
                   contact_points: np.ndarray | None = None,
                   should_stop: StopCheck = None,
-                  rematch: Callable[[list[Hypothesis]], list[torch.Tensor]] | None = None
-                  ) -> PlacementFit:
+                  rematch: Callable[[list[Hypothesis]], list[torch.Tensor]] | None = None,
+                  on_rung: RungObserver | None = None) -> PlacementFit:
     """Jointly fit latent and placement of every start; successive halving down to
     ``config.survivors``; returns them best first, each with its loss on all samples.
 
@@ -345,7 +351,8 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     refine_iterations). ``should_stop`` is asked once per iteration; True raises
     :class:`~touchsdf_recon.latent_fit.FitCancelledError`. ``rematch`` (with
     ``config.rematch_rungs``) gives each hypothesis a fresh code for the placement it has
-    reached (matched_codes), at the end of the first rematch_rungs rungs.
+    reached (matched_codes), at the end of the first rematch_rungs rungs. ``on_rung`` (a
+    diagnostic) sees every rung's hypotheses before the halving: see :data:`RungObserver`.
     """
     if not starts:
         raise ValueError("fit_placement needs at least one starting hypothesis")
@@ -373,6 +380,9 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     bf16 = use_bf16(fit_config.bf16)  # resolved once, not per iteration
 
     alive = list(starts)
+    start_index = {id(h): i for i, h in enumerate(starts)}
+    if on_rung is not None:  # rung 0: the starts as given
+        on_rung(0, list(range(len(starts))), list(starts))
     latent = torch.stack([h.latent.float() for h in alive]).clone().requires_grad_(True)
     delta = torch.as_tensor(np.stack([h.delta for h in alive]), dtype=torch.float32)
     yaw = torch.as_tensor([h.yaw for h in alive], dtype=torch.float32)
@@ -440,6 +450,9 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
                 scores += loss_k.detach()
         total += steps
         rung += 1
+        if on_rung is not None:
+            on_rung(rung, [start_index[id(h)] for h in alive],
+                    _batched_hypotheses(latent, pose, scores / config.window))
         keep_n = max(config.survivors, math.ceil(len(alive) / 2))
         if rung >= rungs or len(alive) <= config.survivors:
             break

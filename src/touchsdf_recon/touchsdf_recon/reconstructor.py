@@ -41,6 +41,7 @@ from touchsdf_recon.meshing import (
 from touchsdf_recon.placement import (
     Hypothesis,
     PlacementFit,
+    RungObserver,
     StartSamples,
     best_starts,
     fit_placement,
@@ -108,6 +109,8 @@ class Reconstructor:
         self.hypotheses: list[Hypothesis] = []
         self.searched_at = 0
         self.last_placement_fit: PlacementFit | None = None
+        # diagnostics (tools/placement_search_dev.py rungs): sees each search's rungs
+        self.on_placement_rung: RungObserver | None = None
         self._prior_precision: torch.Tensor | None = None
         self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
@@ -407,7 +410,8 @@ class Reconstructor:
         stop = self.stop_requested.is_set
         pfit = fit_placement(self.decoder, points, sdf, self.up_normalised(), starts, cfg,
                              self.fit_config, lower_bound=bound, contact_points=contact,
-                             should_stop=stop, rematch=rematch)
+                             should_stop=stop, rematch=rematch,
+                             on_rung=self.on_placement_rung)
         if pfit.searched and cfg.polish_iterations > 0:  # the survivors, warm, a while longer
             polished = fit_placement(self.decoder, points, sdf, self.up_normalised(),
                                      pfit.hypotheses, cfg, self.fit_config,
