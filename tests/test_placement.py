@@ -21,6 +21,7 @@ from touchsdf_recon.placement import (
     horizontal_axes,
     matched_codes,
     registered_offsets,
+    touch_axis_centre,
     yaw_spread_deg,
 )
 from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
@@ -109,9 +110,64 @@ def test_placement_config_refuses_nonsense() -> None:
                 {"scale_hypotheses": (3.0,)}, {"max_tilt_deg": 90.0}, {"lr_rotation": 0.0},
                 {"code_starts": "best"}, {"code_points": 4}, {"offset_steps": 0},
                 {"offset_range": 0.5}, {"register_iterations": -1}, {"fresh_keep": -1},
-                {"polish_iterations": -1}):
+                {"polish_iterations": -1}, {"offset_centre": "guess"}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
+
+
+def _wall_points(arc_deg: float, centre: np.ndarray, radius: float = 0.2, n: int = 400,
+                 seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Points and outward normals on a vertical cylinder (+y up) over ``arc_deg`` of its
+    circumference, 0.5 mm of noise, plus as many points of a flat top (normal +y)."""
+    rng = np.random.default_rng(seed)
+    phi = rng.uniform(0, math.radians(arc_deg), n)
+    nrm = np.stack([np.cos(phi), np.zeros(n), np.sin(phi)], axis=1)
+    pts = centre + radius * nrm + np.c_[np.zeros(n), rng.uniform(-0.3, 0.3, n), np.zeros(n)]
+    pts += rng.normal(0, 0.0025, pts.shape)
+    top = np.c_[rng.uniform(-0.4, 0.4, n), np.full(n, 0.3), rng.uniform(-0.4, 0.4, n)]
+    return (np.concatenate([pts, top]),
+            np.concatenate([nrm, np.tile([0.0, 1.0, 0.0], (n, 1))]))
+
+
+@pytest.mark.parametrize("arc_deg", [150.0, 360.0])
+def test_the_axis_of_touched_walls_is_found_along_the_table(arc_deg: float) -> None:
+    """A cylinder's wall touched over 150 or 360 degrees, its top too (which must not count):
+    the centre along the table within 0.005 (1 mm at 0.2 m), nothing along the up axis."""
+    centre = np.array([0.07, 0.0, -0.04])
+    points, normals = _wall_points(arc_deg, centre + [0, 0.1, 0])
+    found = touch_axis_centre(points, normals, np.array([0.0, 1.0, 0.0]))
+    assert found is not None, f"{arc_deg} deg of wall gave no axis"
+    assert abs(found[1]) < 1e-9, f"the axis centre {found} moved along up"
+    assert np.abs(found - centre).max() < 0.005, f"axis centre {found}, truth {centre}"
+
+
+def test_one_wall_or_a_top_alone_places_no_axis() -> None:
+    up = np.array([0.0, 1.0, 0.0])
+    points, normals = _wall_points(90.0, np.zeros(3))
+    assert touch_axis_centre(points, normals, up) is None, "90 deg of wall placed an axis"
+    top = normals[:, 1] > 0.9
+    assert touch_axis_centre(points[top], normals[top], up) is None, "a top has no wall"
+
+
+def test_the_offset_grid_is_centred_where_it_is_told(estimating_recon) -> None:
+    """With a centre, every start's offset lies within offset_range of it (not of the told
+    centre): the grid moved, the table height kept."""
+    recon = estimating_recon
+    obj, pose = _placed("mug:0")
+    recon.set_object(pose, SCALE_M)
+    up = recon.up_normalised()
+    a, b = horizontal_axes(up)
+    points, offsets = _near_surface(obj, seed=1)
+    samples = StartSamples.pick(points, offsets, up, subset=128)
+    config = dataclasses.replace(recon.config.placement, offset_steps=3, offset_range=0.05)
+    centre = 0.2 * a + 0.1 * b
+    plain, = registered_offsets(recon.decoder, samples, [Hypothesis(recon.mean_latent)],
+                                recon.table_level(), config, recon.fit_config)
+    moved, = registered_offsets(recon.decoder, samples, [Hypothesis(recon.mean_latent)],
+                                recon.table_level(), config, recon.fit_config, centre)
+    along = moved.delta - moved.delta @ up * up
+    assert np.abs(along - centre).max() <= 0.05 + 1e-9, f"offset {along} not near {centre}"
+    assert moved.delta @ up == pytest.approx(plain.delta @ up), "the table height changed"
 
 
 # ------------------------------------------------------------------------- the joint fit

@@ -47,6 +47,9 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   offset_steps: 5          # fresh starts stand on the table at their size, at the best of 5 x 5
   offset_range: 0.1        # offsets along it within +-0.1 (normalised; 2 cm at 0.2 m), scored
                            # like the codes (offset_steps 1: all at the told centre)
+  offset_centre: told      # that grid around the told centre, or (touches) around the axis
+                           # of the touched walls (a circle fitted to the side-facing patch
+                           # points; the told centre where they cover < 120 deg of it)
   estimate_tilt: false     # also fit a tilt (<= max_tilt_deg) about the two horizontal axes
   max_tilt_deg: 20.0
   survivors: 2             # hypotheses kept after a fit, warm starts of the next

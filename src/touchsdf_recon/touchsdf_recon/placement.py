@@ -55,6 +55,11 @@ class PlacementConfig:
     # 0.2 m), scored by forward passes; 1: all at the told centre (no registration)
     offset_steps: int = 5
     offset_range: float = 0.1
+    # where that grid is centred along the table: the told centre, or the axis of the touched
+    # walls (a circle fitted to the side-facing patch points: within 1 mm of a bottle's or a
+    # cup's true centre where the search ended 16-27 mm off; touch_axis_centre), the told
+    # centre where the walls touched do not go round far enough to place it
+    offset_centre: str = "told"
     # a search fits only the fresh hypotheses whose placed start (code and offset above)
     # has the lowest forward loss, this many of them (0: all yaw x size starts), or this many
     # of each yaw (fresh_keep_per_yaw: every yaw keeps its best sizes)
@@ -107,6 +112,9 @@ class PlacementConfig:
             raise ValueError(f"placement mode must be 'known' or 'estimate', got {self.mode!r}")
         if self.code_starts not in ("mean", "matched"):
             raise ValueError(f"code_starts must be 'mean' or 'matched', got {self.code_starts!r}")
+        if self.offset_centre not in ("told", "touches"):
+            raise ValueError(f"offset_centre must be 'told' or 'touches', got "
+                             f"{self.offset_centre!r}")
         if self.code_points < 16:
             raise ValueError("code_points must be >= 16")
         if self.offset_steps < 1 or not 0 <= self.offset_range <= self.max_translation:
@@ -275,19 +283,49 @@ def matched_codes(decoder: torch.nn.Module, codes: torch.Tensor, samples: StartS
     return best
 
 
+def touch_axis_centre(points: np.ndarray, normals: np.ndarray, up: np.ndarray,
+                      max_normal_up: float = 0.5, min_arc_deg: float = 120.0
+                      ) -> np.ndarray | None:
+    """The centre along the table (a vector orthogonal to ``up``, same frame and units as
+    ``points``) of the circle that best fits the side-facing touched points (|n . up| below
+    ``max_normal_up``) seen from above: the axis of a bottle, can or cup, the body of a mug.
+    None where those points' normals cover less than ``min_arc_deg`` of the circle (one wall
+    does not place an axis) or there are fewer than 3. Algebraic least squares (Kasa)."""
+    up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    pts, nrm = np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64)
+    side = np.abs(nrm @ up) < max_normal_up
+    if side.sum() < 3:
+        return None
+    a, b = horizontal_axes(up)
+    u, v = pts[side] @ a, pts[side] @ b
+    azimuth = np.sort(np.arctan2(nrm[side] @ b, nrm[side] @ a))
+    gaps = np.diff(np.concatenate([azimuth, azimuth[:1] + 2 * np.pi]))
+    if 2 * np.pi - gaps.max() < math.radians(min_arc_deg):
+        return None
+    design = np.stack([u, v, np.ones_like(u)], axis=1)
+    (d, e, _), *_ = np.linalg.lstsq(design, -(u * u + v * v), rcond=None)
+    return -d / 2 * a - e / 2 * b
+
+
 def registered_offsets(decoder: torch.nn.Module, samples: StartSamples,
                        hypotheses: list[Hypothesis], table_level: float,
-                       config: PlacementConfig, fit_config: FitConfig) -> list[Hypothesis]:
+                       config: PlacementConfig, fit_config: FitConfig,
+                       centre: np.ndarray | None = None) -> list[Hypothesis]:
     """Each hypothesis moved so that it stands on the table at its size (a size other than the
     told one, scaled about the told centre, would float or sink) and, over a square grid of
     ``offset_steps``^2 offsets along the table within +-``offset_range``, to the offset whose
     forward loss with its own code is lowest. The fit's clamp (0.1) leaves residuals further
     off the surface than that without a gradient, so a told centre 2 cm off (0.1 at 0.2 m)
-    is found by this grid, not by the fit. Forward passes only."""
+    is found by this grid, not by the fit. ``centre`` (along the table, from the told centre;
+    touch_axis_centre) moves the grid's centre, within max_translation. Forward passes only."""
     up = samples.up.double().numpy()
     a, b = horizontal_axes(up)
     steps = np.linspace(-config.offset_range, config.offset_range, config.offset_steps)
     grid = [i * a + j * b for i in steps for j in steps] if config.offset_steps > 1 else [0 * a]
+    if centre is not None:
+        shift = np.clip(np.asarray(centre, dtype=np.float64), -config.max_translation,
+                        config.max_translation)
+        grid = [g + shift for g in grid]
     moved, candidates = [], []
     for h in hypotheses:
         sigma = math.exp(h.log_scale)

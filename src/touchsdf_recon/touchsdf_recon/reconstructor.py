@@ -50,6 +50,7 @@ from touchsdf_recon.placement import (
     horizontal_axes,
     matched_codes,
     registered_offsets,
+    touch_axis_centre,
 )
 from touchsdf_recon.recon_config import (  # noqa: F401 - re-exported: the core's config
     MODEL_NAME,
@@ -396,8 +397,14 @@ class Reconstructor:
                                             at_told, self.fit_config)
             fresh = fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
             if cfg.offset_steps > 1:  # 1: every fresh start at the told centre, as before
+                centre = None
+                if cfg.offset_centre == "touches":
+                    centre = touch_axis_centre(
+                        np.concatenate([p.points for p in self.patches.values()]),
+                        np.concatenate([p.normals for p in self.patches.values()]),
+                        self.up_normalised())
                 fresh = registered_offsets(self.decoder, samples, fresh, self.table_level(),
-                                           cfg, self.fit_config)
+                                           cfg, self.fit_config, centre)
             fresh = best_starts(self.decoder, samples, fresh, cfg.fresh_keep, self.fit_config,
                                 cfg.fresh_keep_per_yaw)
             starts += fresh
