@@ -390,19 +390,22 @@ class Reconstructor:
         if not starts or n >= 2 * self.searched_at:
             samples = StartSamples.pick(points, sdf, self.up_normalised(), cfg.code_points,
                                         bound, cfg.seed)
+            centre = None  # where along the table the starts' offset grid is centred
+            if cfg.offset_centre == "touches":
+                centre = touch_axis_centre(
+                    np.concatenate([p.points for p in self.patches.values()]),
+                    np.concatenate([p.normals for p in self.patches.values()]),
+                    self.up_normalised())
             yaw_latents = None
             if cfg.code_starts == "matched":  # one code per yaw, scored at the told size
-                at_told = [Hypothesis(self.mean_latent, yaw=yaw) for yaw in fresh_yaws(cfg)]
+                # (and at the touched walls' axis, where the grid will be centred)
+                at_told = [Hypothesis(self.mean_latent, yaw=yaw,
+                                      delta=np.zeros(3) if centre is None else centre)
+                           for yaw in fresh_yaws(cfg)]
                 yaw_latents = matched_codes(self.decoder, self.training_latents, samples,
                                             at_told, self.fit_config)
             fresh = fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
-            if cfg.offset_steps > 1:  # 1: every fresh start at the told centre, as before
-                centre = None
-                if cfg.offset_centre == "touches":
-                    centre = touch_axis_centre(
-                        np.concatenate([p.points for p in self.patches.values()]),
-                        np.concatenate([p.normals for p in self.patches.values()]),
-                        self.up_normalised())
+            if cfg.offset_steps > 1 or centre is not None:  # 1: all at the told centre
                 fresh = registered_offsets(self.decoder, samples, fresh, self.table_level(),
                                            cfg, self.fit_config, centre)
             fresh = best_starts(self.decoder, samples, fresh, cfg.fresh_keep, self.fit_config,
