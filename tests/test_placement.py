@@ -180,6 +180,44 @@ def estimating_recon() -> Reconstructor:
     return Reconstructor(config)
 
 
+def test_a_search_with_offset_centre_touches_starts_on_the_touched_walls_axis(
+        estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A training bottle touched all over, told 2 cm off along the table: with
+    ``offset_centre: touches`` and no offset grid, every fresh start of the search stands on
+    the bottle's axis (within 0.005, 1 mm at 0.2 m), not at the told centre."""
+    import touchsdf_recon.reconstructor as reconstructor_module
+
+    config = dataclasses.replace(estimating_recon.config, placement=dataclasses.replace(
+        estimating_recon.config.placement, offset_centre="touches", offset_steps=1))
+    recon = Reconstructor(config)
+    obj, pose = _placed("bottle:0")
+    told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.02, 0.0, 0.0, 0.0), 1,
+                                       "bottle:0")
+    recon.set_object(told, told_scale)
+    points, normals = _world_surface(obj, pose, 3000)
+    recon.add_patch(0, points, normals)
+    seen: list[list[Hypothesis]] = []
+
+    class SeenError(Exception):
+        pass
+
+    def capture(decoder, points, sdf, up, starts, *args, **kwargs):
+        seen.append(starts)
+        raise SeenError
+
+    monkeypatch.setattr(reconstructor_module, "fit_placement", capture)
+    with pytest.raises(SeenError):
+        recon.fit()
+    up = recon.up_normalised()
+    truth = told[:3, :3].T @ (pose[:3, 3] - told[:3, 3]) / told_scale  # told normalised frame
+    truth_along = truth - truth @ up * up
+    assert np.linalg.norm(truth_along) > 0.09, "the told centre must be 2 cm off"
+    for h in seen[0]:
+        along = h.delta - h.delta @ up * up
+        assert np.abs(along - truth_along).max() < 0.005, (
+            f"a start at {along} along the table, the bottle's axis at {truth_along}")
+
+
 def test_the_placement_in_use_is_the_told_one_composed_with_the_best_hypothesis(
         estimating_recon) -> None:
     recon = estimating_recon

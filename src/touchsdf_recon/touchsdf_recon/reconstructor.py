@@ -396,6 +396,8 @@ class Reconstructor:
                     np.concatenate([p.points for p in self.patches.values()]),
                     np.concatenate([p.normals for p in self.patches.values()]),
                     self.up_normalised())
+                if centre is not None:  # as far as a fit may move (registered_offsets clips too)
+                    centre = np.clip(centre, -cfg.max_translation, cfg.max_translation)
             yaw_latents = None
             if cfg.code_starts == "matched":  # one code per yaw, scored at the told size
                 # (and at the touched walls' axis, where the grid will be centred)
