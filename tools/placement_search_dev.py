@@ -300,19 +300,16 @@ def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
                           d["spec"], 0.0)
     recon.set_object(*told)
     trace: list[dict] = []
-    searching = [True]
+    searching = True
 
     def observe(rung: int, origins: list[int], hypotheses) -> None:
-        if rung == 0 and trace:  # a second fit (the polish) begins: the search is over
-            searching[0] = False
-        if not searching[0]:
-            return
-        for origin, h in zip(origins, hypotheses, strict=True):
-            err = placement_error_of(*recon.placement(h), d["truth_pose"], d["truth_scale"])
-            trace.append({"rung": rung, "start": origin, "loss_m": h.loss * told[1],
-                          "centre_mm": err["placement_position_error_mm"],
-                          "size_pct": err["placement_scale_error_pct"],
-                          "yaw_deg": err["placement_yaw_error_deg"]})
+        nonlocal searching
+        searching = searching and not (rung == 0 and trace)  # rung 0 again: the polish
+        if searching:
+            trace.extend({"rung": rung, "start": origin, "loss_m": h.loss * told[1],
+                          **placement_error_of(*recon.placement(h), d["truth_pose"],
+                                               d["truth_scale"])}
+                         for origin, h in zip(origins, hypotheses, strict=True))
 
     recon.on_placement_rung = observe
     for touch_id, points, normals, offsets in d["patches"]:
@@ -322,8 +319,9 @@ def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
     starts = [t for t in trace if t["rung"] == 0]
     # the start nearest the truth: within half the yaw spacing, then the nearest size
     spacing = 360.0 / recon.config.placement.yaw_hypotheses
-    near = min(starts, key=lambda t: (t["yaw_deg"] > spacing / 2, abs(t["size_pct"]),
-                                      t["centre_mm"]))
+    near = min(starts, key=lambda t: (t["placement_yaw_error_deg"] > spacing / 2,
+                                      abs(t["placement_scale_error_pct"]),
+                                      t["placement_position_error_mm"]))
     told_err = placement_error_of(*told, d["truth_pose"], d["truth_scale"])
     print(f"{spec} seed {seed}: told {_error_text(told_err)}; nearest start #{near['start']}: "
           f"{_error_text(near)}")
@@ -341,13 +339,9 @@ def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
 
 
 def _error_text(err: dict) -> str:
-    """'12.3 mm, +4.5 %, 30 deg' from a placement error's (or a trace row's) fields."""
-    def get(*keys: str) -> float:
-        return next(err[k] for k in keys if k in err)
-
-    return (f"{get('centre_mm', 'placement_position_error_mm'):.1f} mm, "
-            f"{get('size_pct', 'placement_scale_error_pct'):+.1f} %, "
-            f"{get('yaw_deg', 'placement_yaw_error_deg'):.0f} deg")
+    """'12.3 mm, +4.5 %, 30 deg' from placement_error_of's fields (a trace row has them)."""
+    return (f"{err['placement_position_error_mm']:.1f} mm, "
+            f"{err['placement_scale_error_pct']:+.1f} %, {err['placement_yaw_error_deg']:.0f} deg")
 
 
 def section(spec: str, seed: int, error: str, variants: list[dict], output: Path) -> None:

@@ -260,11 +260,16 @@ class Reconstructor:
         return (np.concatenate(points).astype(np.float32),
                 np.concatenate(bounds).astype(np.float32))
 
+    def patch_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every stored patch's points, normals and SDFs, concatenated (normalised frame)."""
+        patches = self.patches.values()
+        return (np.concatenate([p.points for p in patches]),
+                np.concatenate([p.normals for p in patches]),
+                np.concatenate([p.sdf for p in patches]))
+
     def fit_samples(self) -> tuple[np.ndarray, np.ndarray]:
         """All stored points plus the configured along-normal offsets, with target SDFs."""
-        pts = np.concatenate([p.points for p in self.patches.values()])
-        nrm = np.concatenate([p.normals for p in self.patches.values()])
-        sdf = np.concatenate([p.sdf for p in self.patches.values()])
+        pts, nrm, sdf = self.patch_arrays()
         surface = sdf == 0
         extra_p = [pts + eps * nrm for eps in self.config.patches.offsets]
         extra_s = [sdf + eps for eps in self.config.patches.offsets]
@@ -392,10 +397,7 @@ class Reconstructor:
                                         bound, cfg.seed)
             centre = None  # where along the table the starts' offset grid is centred
             if cfg.offset_centre == "touches":
-                centre = touch_axis_centre(
-                    np.concatenate([p.points for p in self.patches.values()]),
-                    np.concatenate([p.normals for p in self.patches.values()]),
-                    self.up_normalised())
+                centre = touch_axis_centre(*self.patch_arrays()[:2], self.up_normalised())
                 if centre is not None:  # as far as a fit may move (registered_offsets clips too)
                     centre = np.clip(centre, -cfg.max_translation, cfg.max_translation)
             yaw_latents = None
