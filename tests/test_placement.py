@@ -110,7 +110,8 @@ def test_placement_config_refuses_nonsense() -> None:
                 {"scale_hypotheses": (3.0,)}, {"max_tilt_deg": 90.0}, {"lr_rotation": 0.0},
                 {"code_starts": "best"}, {"code_points": 4}, {"offset_steps": 0},
                 {"offset_range": 0.5}, {"register_iterations": -1}, {"fresh_keep": -1},
-                {"polish_iterations": -1}, {"offset_centre": "guess"}):
+                {"polish_iterations": -1}, {"offset_centre": "guess"},
+                {"offset_centre": "shape_axis", "code_starts": "mean"}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
 
@@ -180,16 +181,17 @@ def estimating_recon() -> Reconstructor:
     return Reconstructor(config)
 
 
-def test_a_search_with_offset_centre_touches_starts_on_the_touched_walls_axis(
-        estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A training bottle touched all over, told 2 cm off along the table: with
-    ``offset_centre: touches`` and no offset grid, every fresh start of the search stands on
-    the bottle's axis (within 0.005, 1 mm at 0.2 m), not at the told centre."""
+def _starts_of_a_bottle_search(base: Reconstructor, monkeypatch: pytest.MonkeyPatch,
+                               code_axes: np.ndarray | None = None, **placement):
+    """The fresh starts of a search (fit_placement stopped before it fits) on a training
+    bottle touched all over, told 2 cm off along the table, ``placement`` overrides; with the
+    recon, the up axis and the bottle's true centre along the table (told normalised frame)."""
     import touchsdf_recon.reconstructor as reconstructor_module
 
-    config = dataclasses.replace(estimating_recon.config, placement=dataclasses.replace(
-        estimating_recon.config.placement, offset_centre="touches", offset_steps=1))
-    recon = Reconstructor(config)
+    recon = Reconstructor(dataclasses.replace(base.config, placement=dataclasses.replace(
+        base.config.placement, **placement)))
+    if code_axes is not None:
+        recon._code_axes = code_axes
     obj, pose = _placed("bottle:0")
     told, told_scale = told_placement(pose, SCALE_M, PlacementError(0.02, 0.0, 0.0, 0.0), 1,
                                        "bottle:0")
@@ -210,12 +212,42 @@ def test_a_search_with_offset_centre_touches_starts_on_the_touched_walls_axis(
         recon.fit()
     up = recon.up_normalised()
     truth = told[:3, :3].T @ (pose[:3, 3] - told[:3, 3]) / told_scale  # told normalised frame
-    truth_along = truth - truth @ up * up
-    assert np.linalg.norm(truth_along) > 0.09, "the told centre must be 2 cm off"
-    for h in seen[0]:
+    assert np.linalg.norm(truth - truth @ up * up) > 0.09, "the told centre must be 2 cm off"
+    return recon, seen[0], up, truth - truth @ up * up
+
+
+def test_a_search_with_offset_centre_touches_starts_on_the_touched_walls_axis(
+        estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With ``offset_centre: touches`` and no offset grid, every fresh start of the search
+    stands on the bottle's axis (within 0.005, 1 mm at 0.2 m), not at the told centre."""
+    _, starts, up, truth_along = _starts_of_a_bottle_search(
+        estimating_recon, monkeypatch, offset_centre="touches", offset_steps=1)
+    for h in starts:
         along = h.delta - h.delta @ up * up
         assert np.abs(along - truth_along).max() < 0.005, (
             f"a start at {along} along the table, the bottle's axis at {truth_along}")
+
+
+def test_a_search_with_offset_centre_shape_axis_stands_each_start_by_its_own_axis(
+        estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With ``offset_centre: shape_axis``, every training shape's axis said to be 0.06 along
+    its object frame's +x from its box centre: each fresh start stands with that axis, turned
+    to its yaw and scaled to its size, on the bottle's (within 0.005), so starts of different
+    yaws stand at different places, all on the table."""
+    axes = np.tile([0.06, 0.0, 0.0], (len(estimating_recon.training_latents), 1))
+    recon, starts, up, truth_along = _starts_of_a_bottle_search(
+        estimating_recon, monkeypatch, axes, offset_centre="shape_axis", offset_steps=1)
+    level = recon.table_level()
+    for h in starts:
+        m = h.matrix(up)
+        axis = m[:3, :3] @ np.array([0.06, 0.0, 0.0]) + m[:3, 3]
+        assert np.abs((axis - axis @ up * up) - truth_along).max() < 0.005, (
+            f"a start's own axis at {axis}, the bottle's at {truth_along}")
+        sigma = math.exp(h.log_scale)
+        assert h.delta @ up == pytest.approx((1 - sigma) * level, abs=1e-6), (
+            "a start does not stand on the table at its size")
+    spread = np.ptp(np.stack([h.delta for h in starts]), axis=0)
+    assert spread.max() > 0.1, "starts of different yaws should stand at different places"
 
 
 def test_the_placement_in_use_is_the_told_one_composed_with_the_best_hypothesis(

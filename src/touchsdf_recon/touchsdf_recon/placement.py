@@ -58,7 +58,9 @@ class PlacementConfig:
     # where that grid is centred along the table: the told centre, or the axis of the touched
     # walls (a circle fitted to the side-facing patch points: within 1 mm of a bottle's or a
     # cup's true centre where the search ended 16-27 mm off; touch_axis_centre), the told
-    # centre where the walls touched do not go round far enough to place it
+    # centre where the walls touched do not go round far enough to place it; "shape_axis":
+    # each training code scored, and each start placed, with its own shape's body axis
+    # (shape_axes.py: a mug's is 13-22 mm off its box centre, a camera's 11-19) on that axis
     offset_centre: str = "told"
     # a search fits only the fresh hypotheses whose placed start (code and offset above)
     # has the lowest forward loss, this many of them (0: all yaw x size starts), or this many
@@ -112,9 +114,12 @@ class PlacementConfig:
             raise ValueError(f"placement mode must be 'known' or 'estimate', got {self.mode!r}")
         if self.code_starts not in ("mean", "matched"):
             raise ValueError(f"code_starts must be 'mean' or 'matched', got {self.code_starts!r}")
-        if self.offset_centre not in ("told", "touches"):
-            raise ValueError(f"offset_centre must be 'told' or 'touches', got "
+        if self.offset_centre not in ("told", "touches", "shape_axis"):
+            raise ValueError(f"offset_centre must be 'told', 'touches' or 'shape_axis', got "
                              f"{self.offset_centre!r}")
+        if self.offset_centre == "shape_axis" and self.code_starts != "matched":
+            raise ValueError("offset_centre 'shape_axis' places each matched code by its own "
+                             "shape's axis: it needs code_starts 'matched'")
         if self.code_points < 16:
             raise ValueError("code_points must be >= 16")
         if self.offset_steps < 1 or not 0 <= self.offset_range <= self.max_translation:
@@ -284,13 +289,16 @@ def matched_codes(decoder: torch.nn.Module, codes: torch.Tensor, samples: StartS
 
 
 def touch_axis_centre(points: np.ndarray, normals: np.ndarray, up: np.ndarray,
-                      max_normal_up: float = 0.5, min_arc_deg: float = 120.0
-                      ) -> np.ndarray | None:
+                      max_normal_up: float = 0.5, min_arc_deg: float = 120.0,
+                      trim_rounds: int = 2) -> np.ndarray | None:
     """The centre along the table (a vector orthogonal to ``up``, same frame and units as
     ``points``) of the circle that best fits the side-facing touched points (|n . up| below
     ``max_normal_up``) seen from above: the axis of a bottle, can or cup, the body of a mug.
     None where those points' normals cover less than ``min_arc_deg`` of the circle (one wall
-    does not place an axis) or there are fewer than 3. Algebraic least squares (Kasa)."""
+    does not place an axis) or there are fewer than 3. Algebraic least squares (Kasa), refit
+    ``trim_rounds`` times without the points whose distance from the centre is an outlier
+    (3 MADs, at least 2 % of the radius): a handle's faces pulled a mug's axis 2 % of its
+    diagonal towards it."""
     up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     pts, nrm = np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64)
     side = np.abs(nrm @ up) < max_normal_up
@@ -302,9 +310,64 @@ def touch_axis_centre(points: np.ndarray, normals: np.ndarray, up: np.ndarray,
     gaps = np.diff(np.concatenate([azimuth, azimuth[:1] + 2 * np.pi]))
     if 2 * np.pi - gaps.max() < math.radians(min_arc_deg):
         return None
+    cu, cv = _circle_centre(u, v)
+    for _ in range(trim_rounds):  # drop what is off the body's circle (a handle), refit
+        radius = np.hypot(u - cu, v - cv)
+        spread = np.abs(radius - np.median(radius))
+        keep = spread <= max(3 * 1.4826 * np.median(spread), 0.02 * np.median(radius))
+        if keep.sum() < 3 or keep.all():
+            break
+        u, v = u[keep], v[keep]
+        cu, cv = _circle_centre(u, v)
+    return cu * a + cv * b
+
+
+def _circle_centre(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """Centre of the least-squares circle through (u, v) (algebraic fit, Kasa)."""
     design = np.stack([u, v, np.ones_like(u)], axis=1)
     (d, e, _), *_ = np.linalg.lstsq(design, -(u * u + v * v), rcond=None)
-    return -d / 2 * a - e / 2 * b
+    return -d / 2, -e / 2
+
+
+def standing_on_axis(hypotheses: list[Hypothesis], shape_axes: list[np.ndarray],
+                     centre: np.ndarray, up: np.ndarray) -> list[Hypothesis]:
+    """Each hypothesis moved along the table (``up``: its normal) so that its own shape's body
+    axis (``shape_axes[k]``, object frame; shape_axes.code_axes), turned to its yaw and scaled
+    to its size, stands on ``centre`` (told frame, along the table: touch_axis_centre). A mug
+    whose handle widens its box then has its body, not its box centre, on the touched walls'
+    axis, whichever side the handle is on."""
+    up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    moved = []
+    for h, axis in zip(hypotheses, shape_axes, strict=True):
+        offset = h.matrix(up)[:3, :3] @ np.asarray(axis, dtype=np.float64)
+        along = np.asarray(centre, dtype=np.float64) - offset
+        along -= (along @ up) * up
+        delta = np.asarray(h.delta, dtype=np.float64)
+        moved.append(dataclasses.replace(h, delta=(delta @ up) * up + along))
+    return moved
+
+
+def axis_matched_starts(decoder: torch.nn.Module, codes: torch.Tensor, code_axes: np.ndarray,
+                        samples: StartSamples, hypotheses: list[Hypothesis],
+                        centre: np.ndarray, table_level: float,
+                        fit_config: FitConfig) -> list[Hypothesis]:
+    """Each hypothesis (its yaw and size) with the code of ``codes`` (C, L) that best explains
+    ``samples`` standing with its own body axis (``code_axes`` (C, 3)) on the touched walls'
+    axis ``centre`` and on the table (``table_level``) at that size: matched_codes with each
+    code at the place its shape asks for. Scored per size, not at the told size only: a can
+    told 20 % too large is explained best by a mug's smaller body, its handle in the air where
+    nothing was touched. Returned standing on the axis along the table, their height as given
+    (registered_offsets stands them on the table). Forward passes only (K x C x subset)."""
+    up = samples.up.double().numpy()
+    out = []
+    for h in hypotheses:
+        stand = (1.0 - math.exp(h.log_scale)) * table_level * up
+        placed = standing_on_axis([dataclasses.replace(h, latent=c) for c in codes],
+                                  list(code_axes), centre, up)
+        scored = [dataclasses.replace(q, delta=q.delta + stand) for q in placed]
+        i = int(samples.losses(decoder, scored, codes, fit_config).argmin())
+        out.append(dataclasses.replace(placed[i], latent=codes[i].clone()))
+    return out
 
 
 def registered_offsets(decoder: torch.nn.Module, samples: StartSamples,

@@ -43,6 +43,7 @@ from touchsdf_recon.placement import (
     PlacementFit,
     RungObserver,
     StartSamples,
+    axis_matched_starts,
     best_starts,
     fit_placement,
     fresh_hypotheses,
@@ -113,6 +114,7 @@ class Reconstructor:
         # diagnostics (tools/placement_search_dev.py rungs): sees each search's rungs
         self.on_placement_rung: RungObserver | None = None
         self._prior_precision: torch.Tensor | None = None
+        self._code_axes: np.ndarray | None = None  # code_axes(), on first use
         self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
         self._pending: list[Start] = []  # starts fit_first left for fit_pending
@@ -395,23 +397,32 @@ class Reconstructor:
         if not starts or n >= 2 * self.searched_at:
             samples = StartSamples.pick(points, sdf, self.up_normalised(), cfg.code_points,
                                         bound, cfg.seed)
-            centre = None  # where along the table the starts' offset grid is centred
-            if cfg.offset_centre == "touches":
+            centre = None  # the touched walls' axis along the table (offset_centre)
+            if cfg.offset_centre != "told":
                 centre = touch_axis_centre(*self.patch_arrays()[:2], self.up_normalised())
                 if centre is not None:  # as far as a fit may move (registered_offsets clips too)
                     centre = np.clip(centre, -cfg.max_translation, cfg.max_translation)
-            yaw_latents = None
-            if cfg.code_starts == "matched":  # one code per yaw, scored at the told size
-                # (and at the touched walls' axis, where the grid will be centred)
-                at_told = [Hypothesis(self.mean_latent, yaw=yaw,
-                                      delta=np.zeros(3) if centre is None else centre)
-                           for yaw in fresh_yaws(cfg)]
-                yaw_latents = matched_codes(self.decoder, self.training_latents, samples,
-                                            at_told, self.fit_config)
-            fresh = fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
+            if cfg.offset_centre == "shape_axis" and centre is not None:
+                # every yaw x size start with its own code, its own axis on the touched one
+                fresh = axis_matched_starts(
+                    self.decoder, self.training_latents, self.code_axes(), samples,
+                    fresh_hypotheses(cfg, self.mean_latent), centre, self.table_level(),
+                    self.fit_config)
+                grid_centre = None  # the grid around each start's own place
+            else:
+                yaw_latents = None
+                if cfg.code_starts == "matched":  # one code per yaw, scored at the told size
+                    # (and at the touched walls' axis, where the grid will be centred)
+                    at_told = [Hypothesis(self.mean_latent, yaw=yaw,
+                                          delta=np.zeros(3) if centre is None else centre)
+                               for yaw in fresh_yaws(cfg)]
+                    yaw_latents = matched_codes(self.decoder, self.training_latents, samples,
+                                                at_told, self.fit_config)
+                fresh = fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
+                grid_centre = centre
             if cfg.offset_steps > 1 or centre is not None:  # 1: all at the told centre
                 fresh = registered_offsets(self.decoder, samples, fresh, self.table_level(),
-                                           cfg, self.fit_config, centre)
+                                           cfg, self.fit_config, grid_centre)
             fresh = best_starts(self.decoder, samples, fresh, cfg.fresh_keep, self.fit_config,
                                 cfg.fresh_keep_per_yaw)
             starts += fresh
@@ -440,6 +451,15 @@ class Reconstructor:
                            time_s=time.perf_counter() - t0, converged=False)  # with the scoring
         self.last_fit = Fit(result, n, self.touch_ids, len(points))
         return self.last_fit
+
+    def code_axes(self) -> np.ndarray:
+        """(C, 3) every training code's body axis, object frame (shape_axes.py): computed
+        once per model (about 2 minutes on 2 cores) and cached on disk."""
+        if self._code_axes is None:
+            from touchsdf_recon.shape_axes import cached_code_axes
+
+            self._code_axes = cached_code_axes(self.decoder, self.training_latents)
+        return self._code_axes
 
     def best_training_codes(self, points: np.ndarray, sdf: np.ndarray, k: int,
                             subset: int = 1024) -> list[torch.Tensor]:
