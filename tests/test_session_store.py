@@ -32,6 +32,24 @@ def test_a_reopened_session_returns_every_patch_unchanged(tmp_path):
         np.testing.assert_array_equal(got.sdf, want.sdf)
 
 
+def test_a_patchs_sensor_free_space_comes_back_and_an_older_file_has_none(tmp_path):
+    store = SessionStore(tmp_path / "s")
+    store.open(KEY)
+    rng = np.random.default_rng(5)
+    with_free = _patch(1)
+    with_free.free_points, with_free.free_bounds = rng.normal(size=(4, 3)), rng.uniform(0, 1, 4)
+    store.append(with_free)
+    # a file written before free space was kept: the three arrays and the id only
+    np.savez(store.patch_dir / "00000002.npz", touch_id=np.int64(2), points=_patch(2).points,
+             normals=_patch(2).normals, sdf=_patch(2).sdf)
+    patches, problems = SessionStore(tmp_path / "s").open(KEY)
+    assert problems == []
+    got = {p.touch_id: p for p in patches}
+    np.testing.assert_array_equal(got[1].free_points, with_free.free_points)
+    np.testing.assert_array_equal(got[1].free_bounds, with_free.free_bounds)
+    assert got[2].free_points.shape == (0, 3) and got[2].free_bounds.shape == (0,)
+
+
 def test_another_session_of_the_same_object_starts_empty(tmp_path):
     store = SessionStore(tmp_path)
     store.open(KEY)

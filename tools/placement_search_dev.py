@@ -84,7 +84,7 @@ def _collect_one(job: tuple[str, str, int]) -> str:
         patch = predictor.predict(contact.penetration_map[None], contact.sensor_pose[None])[0]
         if len(patch):
             patches.append((contact.touch_id, patch.points_world, patch.normals_world,
-                            patch.sdf_offsets))
+                            patch.sdf_offsets, contact.sensor_pose))
     session.close()
     truth = load_object(spec)
     path = _touches_path(spec, error, seed)
@@ -101,15 +101,25 @@ def _tuples(overrides: dict) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
 
 
-def _recon_config(placement: dict | None = None, patches: dict | None = None):
-    """recon.yaml with placement: and patches: overrides, one thread per fit."""
+def _recon_config(placement: dict | None = None, patches: dict | None = None,
+                  free_space: dict | None = None):
+    """recon.yaml with placement:, patches: and sensor_free_space: overrides, one thread per
+    fit."""
     from touchsdf_recon.reconstructor import ReconConfig
 
     config = ReconConfig.from_yaml()
     return dataclasses.replace(
         config, num_threads=1,
         placement=dataclasses.replace(config.placement, **_tuples(placement or {})),
-        patches=dataclasses.replace(config.patches, **_tuples(patches or {})))
+        patches=dataclasses.replace(config.patches, **_tuples(patches or {})),
+        sensor_free_space=dataclasses.replace(config.sensor_free_space, **(free_space or {})))
+
+
+def _add_touches(recon, entries) -> None:
+    """Every collected touch into ``recon``: (touch_id, points, normals, sdf offsets[, sensor
+    pose]); files collected before the sensor pose was kept have none (no free space)."""
+    for touch_id, points, normals, offsets, *pose in entries:
+        recon.add_patch(touch_id, points, normals, offsets, pose[0] if pose else None)
 
 
 # Mirror planes (the axis each one flips) of the categories' canonical frames (+Y up;
@@ -133,7 +143,7 @@ def _mirror_copies(recon, patch, category: str) -> None:
                                   patch.normals * m, patch.sdf.copy()))
 
 
-def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> dict:
+def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool, dict]) -> dict:
     import torch
 
     torch.set_num_threads(1)
@@ -142,11 +152,11 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> di
     from touchsdf_recon.reconstructor import Reconstructor
     from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
 
-    path, placement, patches, from_truth, error, seed, checkpoints, mirror = job
+    path, placement, patches, from_truth, error, seed, checkpoints, mirror, free_space = job
     with open(path, "rb") as fh:
         d = pickle.load(fh)
     values = {"mode": "estimate", **placement}
-    recon = Reconstructor(_recon_config(values, patches))
+    recon = Reconstructor(_recon_config(values, patches, free_space))
     # the told placement is drawn here, as evaluate draws it (the touches do not depend on it;
     # files collected before it depended on the object carry an outdated one, ignored)
     told = ((d["truth_pose"], d["truth_scale"]) if from_truth or values["mode"] == "known"
@@ -158,8 +168,9 @@ def _fit_one(job: tuple[Path, dict, dict, bool, str, int, set[int], bool]) -> di
 
         category = spec_category(d["spec"])
     t0 = time.perf_counter()
-    for count, (touch_id, points, normals, offsets) in enumerate(d["patches"], start=1):
-        recon.add_patch(touch_id, points, normals, offsets)
+    for count, entry in enumerate(d["patches"], start=1):
+        touch_id = entry[0]
+        _add_touches(recon, [entry])
         if mirror:
             _mirror_copies(recon, recon.patches[touch_id], category)
         if count in checkpoints and count < len(d["patches"]):  # the chain before the last
@@ -199,8 +210,7 @@ def _known_recon(d: dict, config):
 
     recon = Reconstructor(config)
     recon.set_object(d["truth_pose"], d["truth_scale"])
-    for touch_id, points, normals, sdf_offsets in d["patches"]:
-        recon.add_patch(touch_id, points, normals, sdf_offsets)
+    _add_touches(recon, d["patches"])
     return recon
 
 
@@ -312,8 +322,7 @@ def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
                          for origin, h in zip(origins, hypotheses, strict=True))
 
     recon.on_placement_rung = observe
-    for touch_id, points, normals, offsets in d["patches"]:
-        recon.add_patch(touch_id, points, normals, offsets)
+    _add_touches(recon, d["patches"])
     recon.fit()
     final = placement_error_of(*recon.placement(), d["truth_pose"], d["truth_scale"])
     starts = [t for t in trace if t["rung"] == 0]
@@ -446,6 +455,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     f.add_argument("--patches", default="{}",
                    help='JSON of recon.yaml patches: overrides (e.g. {"offsets": [0.01, -0.0025]})')
+    f.add_argument("--free-space", default="{}",
+                   help='JSON of recon.yaml sensor_free_space: overrides (e.g. {"enabled": '
+                   'true}; touches collected with their sensor poses)')
     f.add_argument("--from-truth", action="store_true", help="told = the true placement")
     f.add_argument("--mirror", action="store_true",
                    help="add each patch's mirror images through its category's symmetry planes "
@@ -514,7 +526,8 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         with ProcessPoolExecutor(args.workers) as pool:
             jobs = [(p, placement, patches, args.from_truth, args.error, args.seed,
-                     set(args.checkpoints), args.mirror) for p in paths]
+                     set(args.checkpoints), args.mirror, json.loads(args.free_space))
+                    for p in paths]
             for r in pool.map(_fit_one, jobs):
                 rows.append(r)  # printed as they come, in order: a stopped run shows its rows
                 print(f"{r['object']:24s} CD30k {r['cd30k']:.5f} F@1% {r['f1']:.2f} loss "

@@ -192,7 +192,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                 continue
             try:
                 recon.add_patch(contact.touch_id, patch.points_world, patch.normals_world,
-                                patch.sdf_offsets)
+                                patch.sdf_offsets, contact.sensor_pose)
             except ValueError as err:
                 skipped[str(err)[:40]] = skipped.get(str(err)[:40], 0) + 1
                 continue

@@ -26,6 +26,13 @@ support:                   # free space the placement implies (lower-bound sampl
   band: 0.2                # slab thickness beyond each plane (normalised units; clamp 0.1)
   seed: 0
 
+sensor_free_space:         # the sensor's body and unpressed skin stood where the object is not:
+                           # lower-bound samples from each touch's LocalSurface.sensor_pose
+  enabled: false
+  samples_per_touch: 150   # spread over the body cylinder and the shrunk skin hemisphere
+  skin_margin_m: 0.005     # the skin may be pressed in this far (tactip max_penetration_m)
+  seed: 0
+
 training_code_starts: 3    # at every cold start (the first fit, and each cold restart) also fit
                            # from the training codes that best explain the samples, in one
                            # batched fit with the mean code; the lowest loss wins (0: off)

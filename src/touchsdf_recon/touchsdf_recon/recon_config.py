@@ -15,6 +15,7 @@ from touchsdf_recon.config_io import dataclass_from_dict, dataclass_to_dict, loa
 from touchsdf_recon.latent_fit import FitConfig
 from touchsdf_recon.meshing import MeshingConfig
 from touchsdf_recon.placement import PlacementConfig
+from touchsdf_recon.sensor_free_space import SensorFreeSpace
 
 MODEL_NAME = "deepsdf_cpu"
 
@@ -70,6 +71,8 @@ class ReconConfig:
     fit_overrides: dict = field(default_factory=dict)
     patches: PatchSampling = field(default_factory=PatchSampling)
     support: SupportPrior = field(default_factory=SupportPrior)
+    # free space where the sensor stood at each touch (LocalSurface.sensor_pose)
+    sensor_free_space: SensorFreeSpace = field(default_factory=SensorFreeSpace)
     # At every cold start, starts beyond the mean code: the training codes that best explain the
     # samples, each fitted with the warm recipe in the same batch; the lowest final loss wins
     # (0 = off). Shipped 3: docs/results.md, "Real objects".
@@ -99,6 +102,7 @@ class ReconConfig:
         sections = {
             "patches": (PatchSampling, data.pop("patches", {})),
             "support": (SupportPrior, data.pop("support", {})),
+            "sensor_free_space": (SensorFreeSpace, data.pop("sensor_free_space", {})),
             "placement": (PlacementConfig, data.pop("placement", {})),
             "active_touch": (ActiveTouchConfig, data.pop("active_touch", {})),
             "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),

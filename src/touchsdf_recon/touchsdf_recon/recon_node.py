@@ -231,8 +231,13 @@ class ReconNode(Node):
         except ValueError as err:
             self.health.reject("bad_points", str(err))
             return
+        try:  # where the sensor stood: free space (recon.yaml sensor_free_space)
+            sensor_pose = pose_to_matrix(msg.sensor_pose)
+        except ValueError as err:
+            self.health.reject("bad_sensor_pose", f"touch {msg.touch_id}: {err}")
+            return
         self.session.queue_patch(IncomingPatch(msg.object_id, int(msg.touch_id), cloud[:, :3],
-                                               cloud[:, 3:], sdf))
+                                               cloud[:, 3:], sdf, sensor_pose))
 
     # ------------------------------------------------------------------------------ outputs
     def _suggestion_count(self) -> int:

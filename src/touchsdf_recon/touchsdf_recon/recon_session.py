@@ -58,6 +58,7 @@ class IncomingPatch:
     points: np.ndarray  # (N, 3)
     normals: np.ndarray  # (N, 3)
     sdf: np.ndarray | None = None  # (N,) target SDF of each point; None: all on the surface
+    sensor_pose: np.ndarray | None = None  # (4, 4) the sensor frame at the touch (free space)
 
 
 @dataclass(frozen=True)
@@ -195,7 +196,8 @@ class ReconSession:
                 self.events.reject("duplicate_touch_id", f"touch {patch.touch_id} again")
                 continue
             try:
-                self.recon.add_patch(patch.touch_id, patch.points, patch.normals, patch.sdf)
+                self.recon.add_patch(patch.touch_id, patch.points, patch.normals, patch.sdf,
+                                     patch.sensor_pose)
             except ValueError as err:
                 self.events.reject("implausible_points", str(err))
                 continue

@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -60,6 +60,7 @@ from touchsdf_recon.recon_config import (  # noqa: F401 - re-exported: the core'
     SupportPrior,
     package_path,
 )
+from touchsdf_recon.sensor_free_space import sensor_free_samples
 
 if TYPE_CHECKING:
     from touchsdf_recon.touch_suggestions import TouchSuggestion
@@ -70,6 +71,10 @@ class Patch:
     points: np.ndarray  # (N, 3) normalised frame
     normals: np.ndarray  # (N, 3) unit, normalised frame
     sdf: np.ndarray  # (N,) normalised units (0 on the surface)
+    # where the sensor stood at the touch (sensor_free_space.py), normalised frame: (F, 3)
+    # points and (F,) lower bounds of the object's SDF there; none without a sensor pose
+    free_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    free_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass
@@ -185,8 +190,11 @@ class Reconstructor:
         return normalised_vertices(points_world, self.pose, self.scale)
 
     def add_patch(self, touch_id: int, points_world: np.ndarray, normals_world: np.ndarray,
-                  sdf_world: np.ndarray | None = None) -> int:
-        """Store one touch's patch; returns points kept. ValueError when it cannot be the object."""
+                  sdf_world: np.ndarray | None = None,
+                  sensor_pose_world: np.ndarray | None = None) -> int:
+        """Store one touch's patch; returns points kept. ValueError when it cannot be the object.
+        ``sensor_pose_world`` (4x4, the sensor frame at the touch) adds the free space the
+        sensor stood in (config sensor_free_space)."""
         if touch_id in self.patches:
             raise ValueError(f"touch {touch_id} is already in the session")
         pts = self.to_normalised(points_world)
@@ -210,8 +218,26 @@ class Reconstructor:
             pts_keep = np.concatenate([chosen, np.flatnonzero(sdf != 0)])
             pts, nrm, sdf = pts[pts_keep], nrm[pts_keep], sdf[pts_keep]
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
-        self.patches[touch_id] = Patch(touch_id, pts, nrm, sdf)
+        free_points, free_bounds = self._sensor_free_space(touch_id, sensor_pose_world)
+        self.patches[touch_id] = Patch(touch_id, pts, nrm, sdf, free_points, free_bounds)
         return len(pts)
+
+    def _sensor_free_space(self, touch_id: int, sensor_pose_world: np.ndarray | None
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """The touch's sensor free-space samples in the normalised frame (inside the box), or
+        none (off, or no pose). Seeded by the touch id: the same samples at every fit."""
+        cfg = self.config.sensor_free_space
+        if not cfg.enabled or sensor_pose_world is None or cfg.samples_per_touch == 0:
+            return np.zeros((0, 3)), np.zeros(0)
+        pose = np.asarray(sensor_pose_world, dtype=np.float64)
+        if pose.shape != (4, 4) or not np.isfinite(pose).all():
+            raise ValueError(f"touch {touch_id}: the sensor pose must be a finite 4x4 matrix, "
+                             f"got shape {pose.shape}")
+        local, bound_m = sensor_free_samples(self.sensor, cfg,
+                                             np.random.default_rng([cfg.seed, touch_id]))
+        pts = self.to_normalised(local @ pose[:3, :3].T + pose[:3, 3])
+        inside = np.abs(pts).max(axis=1) <= self.config.patches.box_half_extent
+        return pts[inside], bound_m[inside] / self.scale
 
     def restore_patch(self, patch: Patch) -> None:
         """Put back a patch that add_patch produced earlier (a session store's), unchanged."""
@@ -283,10 +309,13 @@ class Reconstructor:
 
     def all_samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """What a fit fits: (points, target SDFs, lower-bound mask or None), told frame: the
-        patches with their offsets, then the support prior's free space."""
+        patches with their offsets, then the support prior's free space and the sensors'."""
         points, sdf = self.fit_samples()
         on_table = self.estimating and self.config.placement.on_table
         free_p, free_d = self.support_samples(table=True if on_table else None)
+        patches = self.patches.values()
+        free_p = np.concatenate([free_p, *(p.free_points for p in patches)]).astype(np.float32)
+        free_d = np.concatenate([free_d, *(p.free_bounds for p in patches)]).astype(np.float32)
         bound = None  # lower-bound samples only when there are some
         if len(free_p):
             bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])

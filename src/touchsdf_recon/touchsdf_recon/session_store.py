@@ -99,7 +99,9 @@ class SessionStore:
         path = self.patch_dir / f"{int(patch.touch_id):08d}.npz"
         atomic_write(path, lambda fh: np.savez(
             fh, touch_id=np.int64(patch.touch_id), points=patch.points.astype(np.float64),
-            normals=patch.normals.astype(np.float64), sdf=patch.sdf.astype(np.float64)))
+            normals=patch.normals.astype(np.float64), sdf=patch.sdf.astype(np.float64),
+            free_points=patch.free_points.astype(np.float64),
+            free_bounds=patch.free_bounds.astype(np.float64)))
 
     def clear(self) -> int:
         """Delete the stored session; returns how many patches it held."""
@@ -114,14 +116,18 @@ class SessionStore:
         for path in sorted(self.patch_dir.glob("*.npz")):
             try:
                 with np.load(path, allow_pickle=False) as data:
+                    free = (data["free_points"], data["free_bounds"]) if (
+                        "free_points" in data.files) else (np.zeros((0, 3)), np.zeros(0))
                     patch = Patch(int(data["touch_id"]), data["points"], data["normals"],
-                                  data["sdf"])
-                n = len(patch.points)
+                                  data["sdf"], *free)  # patches stored before: no free space
+                n, f = len(patch.points), len(patch.free_points)
                 if patch.points.shape != (n, 3) or patch.normals.shape != (n, 3) \
-                        or patch.sdf.shape != (n,) or n == 0:
+                        or patch.sdf.shape != (n,) or n == 0 \
+                        or patch.free_points.shape != (f, 3) or patch.free_bounds.shape != (f,):
                     raise ValueError("arrays of inconsistent shapes")
                 if not (np.isfinite(patch.points).all() and np.isfinite(patch.normals).all()
-                        and np.isfinite(patch.sdf).all()):
+                        and np.isfinite(patch.sdf).all() and np.isfinite(patch.free_points).all()
+                        and np.isfinite(patch.free_bounds).all()):
                     raise ValueError("non-finite values")
                 patches.append(patch)
             except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
