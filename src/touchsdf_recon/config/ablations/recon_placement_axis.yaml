@@ -5,7 +5,8 @@
 # centre (results.md, "Placement from touch": the touched walls' axis). Offline, ratio of mean
 # CD30k to the known placement's, procedural / real: seed 0 8.3x / 1.07x (shipped 2.83x /
 # 3.32x), seed 1 21.5x / 1.29x (shipped 8.5x / 1.15x): a mug's or camera's box centre lies
-# 13-20 mm off that axis, and single objects move either way. Not shipped.
+# 13-20 mm off that axis, and single objects move either way. Not shipped. (Measured before
+# touch_axis_centre refitted without off-circle points, session 20.)
 #   evaluate ... --placement estimate --recon-config <this file>
 placement:
   offset_centre: touches   # the grid around the touched walls' axis (told centre if < 120 deg)
