@@ -231,11 +231,13 @@ class ReconNode(Node):
         except ValueError as err:
             self.health.reject("bad_points", str(err))
             return
-        try:  # where the sensor stood: free space (recon.yaml sensor_free_space)
-            sensor_pose = pose_to_matrix(msg.sensor_pose)
-        except ValueError as err:
-            self.health.reject("bad_sensor_pose", f"touch {msg.touch_id}: {err}")
-            return
+        sensor_pose = None  # where the sensor stood: free space (recon.yaml sensor_free_space)
+        if self.session.recon.config.sensor_free_space.enabled:
+            try:
+                sensor_pose = pose_to_matrix(msg.sensor_pose)
+            except ValueError as err:  # the surface points are still good: keep them
+                self.health.problem("sensor_pose_unusable", f"touch {msg.touch_id}: {err}; "
+                                    "its patch is kept without the sensor's free space")
         self.session.queue_patch(IncomingPatch(msg.object_id, int(msg.touch_id), cloud[:, :3],
                                                cloud[:, 3:], sdf, sensor_pose))
 
