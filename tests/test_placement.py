@@ -10,7 +10,7 @@ import pytest
 import torch
 import trimesh
 from touchsdf_objects.objects import load_object
-from touchsdf_recon.latent_fit import FitCancelledError
+from touchsdf_recon.latent_fit import FitCancelledError, FitConfig
 from touchsdf_recon.placement import (
     Hypothesis,
     PlacementConfig,
@@ -21,6 +21,7 @@ from touchsdf_recon.placement import (
     horizontal_axes,
     matched_codes,
     registered_offsets,
+    surface_measures,
     touch_axis_centre,
     yaw_spread_deg,
 )
@@ -111,7 +112,9 @@ def test_placement_config_refuses_nonsense() -> None:
                 {"code_starts": "best"}, {"code_points": 4}, {"offset_steps": 0},
                 {"offset_range": 0.5}, {"register_iterations": -1}, {"fresh_keep": -1},
                 {"polish_iterations": -1}, {"offset_centre": "guess"},
-                {"offset_centre": "shape_axis", "code_starts": "mean"}):
+                {"offset_centre": "shape_axis", "code_starts": "mean"},
+                {"area_exponent": -1.0}, {"untouched_weight": -0.5}, {"untouched_probes": 8},
+                {"untouched_radius": 0.0}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
 
@@ -405,6 +408,98 @@ def test_the_fresh_starts_kept_are_those_whose_forward_loss_is_lowest(estimating
     scored = [dataclasses.replace(h, loss=-1.0) if i == 0 else h for i, h in enumerate(starts)]
     kept = best_starts(recon.decoder, samples, scored, 2, recon.fit_config)
     assert kept[0] is scored[0] and kept[1] is scored[truth], "a given score was recomputed"
+
+
+class _AnalyticDecoder(torch.nn.Module):
+    """SDF of a sphere (``shape`` "sphere", radius ``a``), a hollow ball (``shape`` "hollow",
+    outer radius ``a``, wall ``b``) or an upright can (radius ``a``, half height ``b``, axis +y)
+    in the object frame, for K hypotheses at once; the code has no effect (the tests below rank
+    hypotheses by their placement alone)."""
+
+    def __init__(self, shape: str, a: float, b: float = 0.0):
+        super().__init__()
+        self.shape, self.a, self.b = shape, a, b
+        self.anchor = torch.nn.Parameter(torch.zeros(1))  # a module with a parameter, frozen
+
+    def forward(self, q: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        code = 0.0 * latent.sum(dim=-1, keepdim=True)  # keeps the graph, changes nothing
+        if self.shape == "sphere":
+            return q.norm(dim=-1) - self.a + code
+        if self.shape == "hollow":
+            return (q.norm(dim=-1) - (self.a - self.b / 2)).abs() - self.b / 2 + code
+        radial = torch.linalg.norm(q[..., [0, 2]], dim=-1) - self.a
+        return torch.maximum(radial, q[..., 1].abs() - self.b) + code
+
+
+def _probes(n: int, seed: int = 0) -> torch.Tensor:
+    return (torch.rand(n, 3, generator=torch.Generator().manual_seed(seed)) - 0.5) * 1.1
+
+
+def _pose(log_scales: list[float], delta_y: list[float] | None = None) -> list[torch.Tensor]:
+    k = len(log_scales)
+    delta = torch.zeros(k, 3)
+    delta[:, 1] = torch.as_tensor(delta_y or [0.0] * k)
+    return [delta, torch.zeros(k), torch.zeros(k, 2), torch.as_tensor(log_scales)]
+
+
+def test_surface_measures_find_a_spheres_area_and_the_share_of_it_far_from_the_touches(
+) -> None:
+    """A sphere of radius 0.4 at sizes 1 and 1.5: the outer area found from the probes' hull
+    is 4 pi r^2 sigma^2 within 10 %, and a hollow ball's the same as the solid one's (its
+    inner surface does not count); touches covering all of it leave none of it far from them,
+    touches of its top cap alone leave its lower part far."""
+    decoder, up = _AnalyticDecoder("sphere", 0.4), torch.tensor([0.0, 1.0, 0.0])
+    latent = torch.zeros(2, 4)
+    pose = _pose([0.0, math.log(1.5)])
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(4000, 3))
+    on_sphere = torch.as_tensor(0.4 * d / np.linalg.norm(d, axis=1, keepdims=True)).float()
+    area, frac = surface_measures(decoder, latent, pose, up, _probes(40000), on_sphere * 1.0,
+                                  shell=0.02, radius=0.15)
+    expected = 4 * math.pi * 0.4 ** 2 * torch.tensor([1.0, 1.5 ** 2])
+    assert torch.allclose(area, expected, rtol=0.1), f"areas {area} against {expected}"
+    assert frac[0] < 0.01, f"{frac[0]:.3f} of a fully touched sphere counted as untouched"
+    hollow, _ = surface_measures(_AnalyticDecoder("hollow", 0.4, 0.08), latent, pose, up,
+                                 _probes(40000), on_sphere, shell=0.02, radius=0.15)
+    assert torch.allclose(hollow, area, rtol=0.05), f"hollow ball {hollow}, solid {area}"
+    nothing, _ = surface_measures(_AnalyticDecoder("sphere", -0.1), latent, pose, up,
+                                  _probes(4000), on_sphere, shell=0.02, radius=0.15)
+    assert torch.isinf(nothing).all(), f"a shape with no inside should rank last, got {nothing}"
+    cap = on_sphere[on_sphere[:, 1] > 0.2]
+    _, frac = surface_measures(decoder, latent, pose, up, _probes(40000), cap, shell=0.02,
+                               radius=0.15)
+    # size 1: the surface below y = 0.2 - 0.15 reaches no touch within 0.15 (a 0.44 share)
+    assert 0.3 < frac[0] < 0.6, f"untouched share {frac[0]:.3f} of a sphere touched on its cap"
+    assert frac[1] > frac[0], "the larger sphere should have more untouched surface"
+
+
+@pytest.mark.parametrize("term,weight", [("area_exponent", 1.0), ("untouched_weight", 3.0)])
+def test_of_two_placements_that_explain_the_touches_alike_the_smaller_surface_wins(
+        term: str, weight: float) -> None:
+    """Touches of a can's top face alone (up to 1 cm above it): the can at its size, and the
+    same can 1.4x larger lowered so that its top lies 0.1 mm above the first's, explain them
+    almost equally, the larger slightly better (2 %). Nothing moves (step sizes ~0): ranked by
+    loss the larger comes first; by the size principle (its area, or its untouched share:
+    0.90 against 0.83) the true size does, and Hypothesis.loss stays the fit loss."""
+    decoder, up = _AnalyticDecoder("can", 0.3, 0.2), np.array([0.0, 1.0, 0.0])
+    rng = np.random.default_rng(1)
+    r, t = 0.14 * np.sqrt(rng.random(600)), 2 * np.pi * rng.random(600)
+    top = np.stack([r * np.cos(t), 0.2 + rng.uniform(0.0, 0.01, 600), r * np.sin(t)], axis=1)
+    larger = Hypothesis(torch.zeros(4), log_scale=math.log(1.4),
+                        delta=np.array([0.0, -0.08 + 0.0001, 0.0]))
+    true = Hypothesis(torch.zeros(4))
+    still = dict(lr_latent=1e-12, lr_translation=1e-12, lr_rotation=1e-12, lr_log_scale=1e-12)
+    for weighted in (False, True):
+        config = PlacementConfig(mode="estimate", survivors=2, window=5, search_iterations=5,
+                                 **still, **({term: weight} if weighted else {}))
+        fit = fit_placement(decoder, top, np.zeros(600), up, [true, larger], config,
+                            FitConfig(), iterations=5)
+        sizes = [round(math.exp(h.log_scale), 2) for h in fit.hypotheses]
+        assert sizes == ([1.0, 1.4] if weighted else [1.4, 1.0]), (
+            f"{term} {'on' if weighted else 'off'}: ranked sizes {sizes}")
+        losses = {round(math.exp(h.log_scale), 2): h.loss for h in fit.hypotheses}
+        assert losses[1.4] < losses[1.0] < 1.05 * losses[1.4], (
+            f"Hypothesis.loss should stay the fit loss (the larger's slightly lower): {losses}")
 
 
 def test_a_polished_search_ends_lower_and_counts_its_iterations() -> None:

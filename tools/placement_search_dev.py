@@ -294,7 +294,8 @@ def basin(spec: str, seed: int, error: str, placement: dict) -> list[dict]:
     return rows
 
 
-def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
+def rungs(spec: str, seed: int, error: str, placement: dict, free_space: dict | None = None
+          ) -> dict:
     """Where one search loses the truth: every start's placement error at each rung's end (the
     halving's windowed loss beside it), the same told placement and touches as `fit`."""
     import torch
@@ -305,7 +306,7 @@ def rungs(spec: str, seed: int, error: str, placement: dict) -> dict:
 
     with open(_touches_path(spec, error, seed), "rb") as fh:
         d = pickle.load(fh)
-    recon = Reconstructor(_recon_config({"mode": "estimate", **placement}))
+    recon = Reconstructor(_recon_config({"mode": "estimate", **placement}, free_space=free_space))
     told = told_placement(d["truth_pose"], d["truth_scale"], PlacementError.parse(error), seed,
                           d["spec"], 0.0)
     recon.set_object(*told)
@@ -455,9 +456,6 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
     f.add_argument("--patches", default="{}",
                    help='JSON of recon.yaml patches: overrides (e.g. {"offsets": [0.01, -0.0025]})')
-    f.add_argument("--free-space", default="{}",
-                   help='JSON of recon.yaml sensor_free_space: overrides (e.g. {"enabled": '
-                   'true}; touches collected with their sensor poses)')
     f.add_argument("--from-truth", action="store_true", help="told = the true placement")
     f.add_argument("--mirror", action="store_true",
                    help="add each patch's mirror images through its category's symmetry planes "
@@ -473,6 +471,10 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("rungs", help="every start's placement error at each rung of a search")
     r.add_argument("objects", nargs="+", metavar="SPEC")
     r.add_argument("--placement", default="{}", help="JSON of recon.yaml placement: overrides")
+    for p in (f, r):
+        p.add_argument("--free-space", default="{}",
+                       help='JSON of recon.yaml sensor_free_space: overrides (e.g. {"enabled": '
+                       'true}; touches collected with their sensor poses)')
     x = sub.add_parser("section", help="cross-sections of one object's known-placement fits")
     x.add_argument("object")
     x.add_argument("--patches", nargs="+", default=["{}"],
@@ -498,7 +500,8 @@ def main(argv: list[str] | None = None) -> int:
             (OUT / f"basin_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
             return 0
         if args.command == "rungs":
-            out = [rungs(spec, args.seed, args.error, json.loads(args.placement))
+            out = [rungs(spec, args.seed, args.error, json.loads(args.placement),
+                         json.loads(args.free_space))
                    for spec in args.objects]
             OUT.mkdir(parents=True, exist_ok=True)
             (OUT / f"rungs_s{args.seed}.json").write_text(json.dumps(out, indent=1))

@@ -79,6 +79,12 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   contact_weight: 1.0
   contact_radius: 0.6      # footprint (normalised units) where the resting point is sought
   contact_samples: 96
+  area_exponent: 0.0       # the size principle (off): rank the halving and the final choice by
+  untouched_weight: 0.0    # loss * area^area_exponent * (1 + untouched_weight * share of the
+                           # surface > untouched_radius from every touch) (results.md)
+  untouched_radius: 0.15   # told normalised units (0.15 = 3 cm at 0.2 m)
+  untouched_probes: 4096   # random points of each hypothesis's box that find its surface
+  untouched_shell: 0.02    # ... those with |SDF| < this (normalised units)
   seed: 0
 
 active_touch:              # where to touch next (active_touch.py, docs/architecture.md "Active

@@ -107,6 +107,21 @@ class PlacementConfig:
     contact_radius: float = 0.6  # footprint searched for the contact (normalised units)
     contact_samples: int = 96  # points of that footprint, 1 mm above the table
     window: int = 20  # iterations per loss window (the halving's score)
+    # The size principle: random touches land evenly over the outer surface, so of two
+    # hypotheses that explain the samples as well, the one with less of it (fewer places the
+    # touches could have landed) explains where they landed better; a shape too large bends
+    # its code to pass through the touches (a guitar 43 % too large: 6.7x the true surface
+    # area, 63 % of it > 3 cm from every touch, the true one's 3 %). The halving and the final
+    # choice rank by loss * hull area^area_exponent * (1 + untouched_weight * the fraction of
+    # the surface farther than untouched_radius from every touch) (0, 0: off;
+    # Hypothesis.loss stays the fit loss). Both from untouched_probes random points of each
+    # hypothesis's object box: the convex hull of those inside it (SDF < untouched_shell),
+    # told frame, and those on its surface (|SDF| < untouched_shell).
+    area_exponent: float = 0.0
+    untouched_weight: float = 0.0
+    untouched_radius: float = 0.15  # told normalised units (0.15 = 3 cm at 0.2 m)
+    untouched_probes: int = 4096
+    untouched_shell: float = 0.02
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -131,6 +146,10 @@ class PlacementConfig:
                              ">= 0")
         if self.search_iterations < 1 or self.refine_iterations < 1 or self.window < 1:
             raise ValueError("search_iterations, refine_iterations and window must be >= 1")
+        if (self.untouched_weight < 0 or self.area_exponent < 0 or self.untouched_radius <= 0
+                or self.untouched_probes < 64 or self.untouched_shell <= 0):
+            raise ValueError("untouched_weight, area_exponent must be >= 0, untouched_radius and "
+                             "untouched_shell > 0, untouched_probes >= 64")
         if self.polish_iterations < 0 or self.rematch_rungs < 0:
             raise ValueError("polish_iterations and rematch_rungs must be >= 0 (0: off)")
         if not self.scale_hypotheses or not all(
@@ -511,6 +530,25 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
             pred = decoder(q, lat)
         return pred.float() / inv_s[:, None]
 
+    untouched = None  # (P, 3) object-frame probes and the touched points, when weighted
+    if config.untouched_weight > 0 or config.area_exponent > 0:
+        touched = p_all[(s_all == 0) & ~b_all]
+        if len(touched):
+            probe_gen = torch.Generator().manual_seed(config.seed + 1)  # apart from gen
+            keep = torch.randperm(len(touched), generator=probe_gen)[:4096]
+            probes = (torch.rand(config.untouched_probes, 3, generator=probe_gen) - 0.5) * 1.1
+            untouched = (probes, touched[keep])
+
+    def ranked(losses: torch.Tensor, params, lat) -> torch.Tensor:
+        """The halving's and the final choice's key: losses, raised by each hypothesis's
+        surface area and untouched fraction (the size principle) where configured."""
+        if untouched is None:
+            return losses
+        area, frac = surface_measures(decoder, lat.detach(), [t.detach() for t in params],
+                                      up_t.float(), *untouched, config.untouched_shell,
+                                      config.untouched_radius, bf16)
+        return losses * area ** config.area_exponent * (1.0 + config.untouched_weight * frac)
+
     def objective(p, s, b, params, lat, with_contact=True):
         with_contact = contact is not None and with_contact
         # one decoder call for the fit samples and the contact points: each call re-casts the
@@ -557,7 +595,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         keep_n = max(config.survivors, math.ceil(len(alive) / 2))
         if rung >= rungs or len(alive) <= config.survivors:
             break
-        order = torch.argsort(scores)[:keep_n]
+        order = torch.argsort(ranked(scores, pose, latent))[:keep_n]
         alive = [alive[i] for i in order.tolist()]
         warm = warm[order]
         with torch.no_grad():
@@ -592,10 +630,55 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         if contact is not None:
             lowest = told_sdf(contact, pose, latent).min(dim=1).values
             finals += config.contact_weight * torch.relu(lowest)
-    out = sorted(_batched_hypotheses(latent, pose, finals), key=lambda h: h.loss)
-    if not all(math.isfinite(h.loss) for h in out):
+    if not torch.isfinite(finals).all():
         raise ValueError("placement fit diverged (non-finite loss)")
+    order = torch.argsort(ranked(finals, pose, latent), stable=True).tolist()
+    batched = _batched_hypotheses(latent, pose, finals)
+    out = [batched[i] for i in order]
     return PlacementFit(out[: config.survivors], total, time.perf_counter() - t0, searched)
+
+
+def surface_measures(decoder: torch.nn.Module, latent: torch.Tensor, pose: list[torch.Tensor],
+                     up: torch.Tensor, probes: torch.Tensor, touched: torch.Tensor,
+                     shell: float, radius: float, bf16: bool = False,
+                     chunk: int = 8) -> tuple[torch.Tensor, torch.Tensor]:
+    """(K,) outer surface area of each hypothesis (the area of the convex hull of its probes
+    with SDF < ``shell``, told frame units^2) and (K,) the fraction of its surface (the probes
+    with |SDF| < ``shell``: each part counts by its area) farther than ``radius`` from every
+    point of ``touched`` (M, 3, told frame). The hull, not the surface itself: random touches
+    land on the outside, and a mug's cavity would double its surface (a solid blob 47 % too
+    large then had less surface than the true hollow mug). ``probes`` (P, 3): object frame,
+    uniform over a box that holds the training shapes. A hypothesis with no hull (fewer than 4
+    probes inside, or all in a plane) is no shape to rank: area inf, fraction 0. ``pose``:
+    delta (K, 3), yaw (K,), tilt (K, 2), log scale (K,) as in fit_placement. Forward passes
+    only (K x P points)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    delta, yaw, tilt, log_s = pose
+    rot = _rotation(up, yaw, tilt)
+    area = torch.full((len(latent),), math.inf)
+    frac = torch.zeros(len(latent))
+    with torch.no_grad():
+        for k in range(0, len(latent), chunk):
+            lat = latent[k:k + chunk]
+            q = probes[None].expand(len(lat), -1, -1)
+            with decoder_autocast(bf16):
+                pred = decoder(q, lat).float()
+            for j in range(len(lat)):
+                i = k + j
+                solid = probes[pred[j] < shell]
+                if len(solid) < 4:
+                    continue
+                sigma = torch.exp(log_s[i])
+                try:
+                    area[i] = float(ConvexHull(solid.double().numpy()).area) * sigma ** 2
+                except QhullError:  # all in a plane: no hull
+                    continue
+                near = pred[j].abs() < shell
+                told = delta[i] + sigma * (probes[near] @ rot[i].T)
+                dist = torch.cdist(told, touched).min(dim=1).values
+                frac[i] = (dist > radius).float().mean()
+    return area, frac
 
 
 def _batched_hypotheses(latent: torch.Tensor, pose: list[torch.Tensor],
