@@ -126,6 +126,7 @@ placement_ablation() {
 }
 placement_ablation mean_code  # the search before matched codes and offsets
 placement_ablation no_polish  # without the survivors' polish (shipped before)
+placement_ablation size_principle  # free space + the size principle + largest piece (not shipped)
 timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
   --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
 keep runs/placement/est_2cm20any_tilt10/results.csv \
