@@ -22,6 +22,7 @@ Subnormal weights (decoder.freeze_for_inference): the float32 full fit and mesh 
 weights' subnormals kept and flushed to zero, side by side: the same latent code, the time.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
       [--skip-paper] [--only precision subnormals restarts placement decision]
+      [--estimate-config ablations YAML: the placement block also runs the estimate with it]
 """
 
 from __future__ import annotations
@@ -91,6 +92,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-paper", action="store_true", help="skip the paper recipe")
     parser.add_argument("--only", nargs="+", choices=BLOCKS, default=list(BLOCKS),
                         help="run only these blocks after the cpu-recipe fits (default: all)")
+    parser.add_argument("--estimate-config", default=None, metavar="YAML",
+                        help="placement block: also the estimate with this recon YAML (e.g. an "
+                        "ablation), side by side; its free space needs sensor poses, which these "
+                        "geometric touches lack")
     parser.add_argument("--placement-error", default="0.02,0.2,any,0",
                         help="told placement error of the estimate run (POS_M,SCALE,YAW,TILT)")
     args = parser.parse_args(argv)
@@ -219,9 +224,15 @@ def bench_placement(args, obj, touches) -> None:
     base = ReconConfig.from_yaml()
     base = replace(base, num_threads=args.threads, model_dir=args.model,
                    patches=replace(base.patches, offsets=()))  # the touches carry their offsets
+    runs = [("known", "known", base), ("estimate", "estimate", base)]
+    if args.estimate_config:
+        other = ReconConfig.from_yaml(args.estimate_config)
+        other = replace(other, num_threads=args.threads, model_dir=args.model,
+                        patches=replace(other.patches, offsets=()))
+        runs.append((f"estimate {Path(args.estimate_config).stem}", "estimate", other))
     times = {}
-    for mode in ("known", "estimate"):
-        recon = Reconstructor(replace(base, placement=replace(base.placement, mode=mode)))
+    for name, mode, config in runs:
+        recon = Reconstructor(replace(config, placement=replace(config.placement, mode=mode)))
         told = (pose, scale) if mode == "known" else told_placement(pose, scale, error,
                                                                     args.seed, obj.object_id)
         recon.set_object(*told)
@@ -234,13 +245,15 @@ def bench_placement(args, obj, touches) -> None:
         mesh = recon.mesh(resolution=128)
         true_frame = normalised_vertices(recon.to_world(mesh.vertices), pose, scale)
         m = mesh_metrics(true_frame, mesh.faces, obj.vertices, obj.faces)
-        times[mode] = full.result.time_s
+        times[name] = full.result.time_s
         told_label = "true placement" if mode == "known" else f"told {error.label()}"
-        print(f"{f'placement {mode} ({told_label})':>34}: {full.result.time_s:6.2f} s full fit, "
+        print(f"{f'placement {name} ({told_label})':>34}: {full.result.time_s:6.2f} s full fit, "
               f"{more.result.time_s:5.2f} s +1 touch; true frame CD30k "
               f"{m['chamfer_distance_30k']:.5f}, F@1% {m['fscore_1pct']:.3f}", flush=True)
-    print(f"goal: estimate full fit {times['estimate']:.2f} s vs known {times['known']:.2f} s = "
-          f"{times['estimate'] / times['known']:.1f}x (<= 2x)")
+    for name in times:
+        if name != "known":
+            print(f"goal: {name} full fit {times[name]:.2f} s vs known {times['known']:.2f} s = "
+                  f"{times[name] / times['known']:.1f}x (<= 2x)")
 
 
 def bench_decision(args, touches, repeats: int = 5) -> None:
