@@ -6,8 +6,8 @@
 Reads placement_<condition>.csv (evaluate --placement ... --placement-error ..., 20 touches,
 12 unseen procedural + 10 real test objects; commands in tools/regenerate_results.sh; the
 `_mean_code` run is the estimate before matched codes and offsets, `_no_polish` the one
-without the survivors' polish (shipped before), `_size_principle` the candidate with free space
-and the size principle (not shipped), kept for comparison: `--recon-config
+without the survivors' polish (shipped before), `_size_principle` (and `_tilt10_size_principle`)
+the candidate with free space and the size principle (not shipped), kept for comparison: `--recon-config
 src/touchsdf_recon/config/ablations/recon_placement_<mean_code|no_polish|size_principle>.yaml`)
 and gives,
 per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to the known
@@ -43,6 +43,9 @@ CONDITIONS = {  # CSV stem -> label (the first is the reference of the ratio)
     "placement_estimate_2cm20any_size_principle": "estimate + free space + size principle (not "
                                                   "shipped), told 2 cm / 20 % / any yaw off",
     "placement_estimate_2cm20any_tilt10": "estimate (+ tilt), told 2 cm / 20 % / any yaw / 10 deg",
+    "placement_estimate_2cm20any_tilt10_size_principle": "estimate (+ tilt) + free space + size "
+                                                         "principle (not shipped), told 2 cm / "
+                                                         "20 % / any yaw / 10 deg",
 }
 SPLITS = {"unseen": "unseen procedural", "real-test": "real test"}
 YAW_VISIBLE = ("mug", "camera")
