@@ -535,7 +535,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         touched = p_all[(s_all == 0) & ~b_all]
         if len(touched):
             probe_gen = torch.Generator().manual_seed(config.seed + 1)  # apart from gen
-            keep = torch.randperm(len(touched), generator=probe_gen)[:4096]
+            keep = torch.randperm(len(touched), generator=probe_gen)[:4096]  # distances' cost
             probes = (torch.rand(config.untouched_probes, 3, generator=probe_gen) - 0.5) * 1.1
             untouched = (probes, touched[keep])
 
@@ -547,7 +547,8 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         area, frac = surface_measures(decoder, lat.detach(), [t.detach() for t in params],
                                       up_t.float(), *untouched, config.untouched_shell,
                                       config.untouched_radius, bf16)
-        return losses * area ** config.area_exponent * (1.0 + config.untouched_weight * frac)
+        key = losses * area ** config.area_exponent * (1.0 + config.untouched_weight * frac)
+        return torch.nan_to_num(key, nan=math.inf)  # a loss of 0 times no hull: last
 
     def objective(p, s, b, params, lat, with_contact=True):
         with_contact = contact is not None and with_contact
