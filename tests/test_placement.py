@@ -16,6 +16,7 @@ from touchsdf_recon.placement import (
     PlacementConfig,
     StartSamples,
     best_starts,
+    box_probes,
     fit_placement,
     fresh_hypotheses,
     horizontal_axes,
@@ -432,7 +433,7 @@ class _AnalyticDecoder(torch.nn.Module):
 
 
 def _probes(n: int, seed: int = 0) -> torch.Tensor:
-    return (torch.rand(n, 3, generator=torch.Generator().manual_seed(seed)) - 0.5) * 1.1
+    return box_probes(n, torch.Generator().manual_seed(seed))
 
 
 def _pose(log_scales: list[float], delta_y: list[float] | None = None) -> list[torch.Tensor]:

@@ -536,7 +536,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         if len(touched):
             probe_gen = torch.Generator().manual_seed(config.seed + 1)  # apart from gen
             keep = torch.randperm(len(touched), generator=probe_gen)[:4096]  # distances' cost
-            probes = (torch.rand(config.untouched_probes, 3, generator=probe_gen) - 0.5) * 1.1
+            probes = box_probes(config.untouched_probes, probe_gen)
             untouched = (probes, touched[keep])
 
     def ranked(losses: torch.Tensor, params, lat) -> torch.Tensor:
@@ -637,6 +637,12 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     batched = _batched_hypotheses(latent, pose, finals)
     out = [batched[i] for i in order]
     return PlacementFit(out[: config.survivors], total, time.perf_counter() - t0, searched)
+
+
+def box_probes(n: int, generator: torch.Generator) -> torch.Tensor:
+    """(n, 3) points uniform over the object-frame box that holds every training shape
+    (diagonal 1, centred: within +-0.5 per axis), with a margin: surface_measures' probes."""
+    return (torch.rand(n, 3, generator=generator) - 0.5) * 1.1
 
 
 def surface_measures(decoder: torch.nn.Module, latent: torch.Tensor, pose: list[torch.Tensor],
