@@ -22,7 +22,7 @@ Subnormal weights (decoder.freeze_for_inference): the float32 full fit and mesh 
 weights' subnormals kept and flushed to zero, side by side: the same latent code, the time.
 Run:  python benchmarks/bench_latent_fit.py [--object mug:1003] [--touches 20] [--threads 2]
       [--skip-paper] [--only precision subnormals restarts placement decision]
-      [--estimate-config ablations YAML: the placement block also runs the estimate with it]
+      [--compare-config ablations YAML: the placement block also runs known and estimate with it]
 """
 
 from __future__ import annotations
@@ -55,7 +55,8 @@ PAPER = FitConfig()  # lr 5e-4, 1000 iterations, all points, no early stop
 
 def simulate_touches(vertices, faces, n_touches, seed, patch_radius=0.04, per_touch=100,
                      offset=0.005):
-    """List of (points (3*per_touch, 3), sdf (3*per_touch,)) touches on the true surface."""
+    """List of (points (3*per_touch, 3), sdf (3*per_touch,), centre (3,), normal (3,)) touches
+    on the true surface (normalised frame; centre and normal: where the sensor pressed)."""
     import trimesh
 
     mesh = trimesh.Trimesh(vertices, faces, process=False)
@@ -71,8 +72,37 @@ def simulate_touches(vertices, faces, n_touches, seed, patch_radius=0.04, per_to
         pts = np.concatenate([p, p + offset * n, p - offset * n])
         sdf = np.concatenate([np.zeros(per_touch), np.full(per_touch, offset),
                               np.full(per_touch, -offset)])
-        touches.append((pts.astype(np.float32), sdf.astype(np.float32)))
+        touches.append((pts.astype(np.float32), sdf.astype(np.float32), centre,
+                        normals[near[np.argmin(np.linalg.norm(dense[near] - centre, axis=1))]]))
     return touches
+
+
+def sensor_poses_world(touches, vertices, faces, pose, scale, press_m=0.002):
+    """The sensor frame (4x4, world) at each touch, pressed press_m into the surface along its
+    normal (tactip.py: sensor z = -n); None where the sensor's free region (sensor_free_space.py)
+    would reach into the object (a touch a real arm could not make): such a touch gives no free
+    space, as a touch without a pose."""
+    from touchsdf_common.tactip import TacTipGeometry
+    from touchsdf_recon.sdf_data import signed_distance
+    from touchsdf_recon.sensor_free_space import SensorFreeSpace, sensor_free_samples
+
+    geometry = TacTipGeometry.from_yaml()
+    local, _ = sensor_free_samples(geometry, SensorFreeSpace(), np.random.default_rng(0))
+    poses = []
+    for _, _, centre, normal in touches:
+        n = pose[:3, :3] @ normal
+        n /= np.linalg.norm(n)
+        z = -n
+        x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+        x /= np.linalg.norm(x)
+        frame = np.eye(4)
+        frame[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+        frame[:3, 3] = scale * pose[:3, :3] @ centre + pose[:3, 3] + (
+            geometry.skin_radius_m - press_m) * n
+        world = local @ frame[:3, :3].T + frame[:3, 3]
+        inside = signed_distance((world - pose[:3, 3]) @ pose[:3, :3] / scale, vertices, faces)
+        poses.append(frame if inside.min() >= 0 else None)
+    return poses
 
 
 def _stack(touches):
@@ -92,10 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-paper", action="store_true", help="skip the paper recipe")
     parser.add_argument("--only", nargs="+", choices=BLOCKS, default=list(BLOCKS),
                         help="run only these blocks after the cpu-recipe fits (default: all)")
-    parser.add_argument("--estimate-config", default=None, metavar="YAML",
-                        help="placement block: also the estimate with this recon YAML (e.g. an "
-                        "ablation), side by side; its free space needs sensor poses, which these "
-                        "geometric touches lack")
+    parser.add_argument("--compare-config", default=None, metavar="YAML",
+                        help="placement block: also the known and the estimate fit with this "
+                        "recon YAML (e.g. an ablation), side by side")
     parser.add_argument("--placement-error", default="0.02,0.2,any,0",
                         help="told placement error of the estimate run (POS_M,SCALE,YAW,TILT)")
     args = parser.parse_args(argv)
@@ -225,20 +254,25 @@ def bench_placement(args, obj, touches) -> None:
     base = replace(base, num_threads=args.threads, model_dir=args.model,
                    patches=replace(base.patches, offsets=()))  # the touches carry their offsets
     runs = [("known", "known", base), ("estimate", "estimate", base)]
-    if args.estimate_config:
-        other = ReconConfig.from_yaml(args.estimate_config)
+    if args.compare_config:
+        other = ReconConfig.from_yaml(args.compare_config)
         other = replace(other, num_threads=args.threads, model_dir=args.model,
                         patches=replace(other.patches, offsets=()))
-        runs.append((f"estimate {Path(args.estimate_config).stem}", "estimate", other))
+        stem = Path(args.compare_config).stem
+        runs += [(f"known {stem}", "known", other), (f"estimate {stem}", "estimate", other)]
+    sensor_poses = sensor_poses_world(touches, obj.vertices, obj.faces, pose, scale)
+    print(f"placement: {sum(p is not None for p in sensor_poses)} of {len(touches)} touches carry "
+          "a sensor pose (free space; the others' sensor would reach into the object)")
     times = {}
     for name, mode, config in runs:
         recon = Reconstructor(replace(config, placement=replace(config.placement, mode=mode)))
         told = (pose, scale) if mode == "known" else told_placement(pose, scale, error,
                                                                     args.seed, obj.object_id)
         recon.set_object(*told)
-        for i, (p, d) in enumerate(touches):
+        for i, (p, d, *_) in enumerate(touches):
             world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
-            recon.add_patch(i, world, np.zeros_like(world), scale * d.astype(np.float64))
+            recon.add_patch(i, world, np.zeros_like(world), scale * d.astype(np.float64),
+                            sensor_pose_world=sensor_poses[i])
             if i + 1 == args.touches:
                 full = recon.fit(warm_start=False)
         more = recon.fit()
@@ -251,9 +285,10 @@ def bench_placement(args, obj, touches) -> None:
               f"{more.result.time_s:5.2f} s +1 touch; true frame CD30k "
               f"{m['chamfer_distance_30k']:.5f}, F@1% {m['fscore_1pct']:.3f}", flush=True)
     for name in times:
-        if name != "known":
-            print(f"goal: {name} full fit {times[name]:.2f} s vs known {times['known']:.2f} s = "
-                  f"{times[name] / times['known']:.1f}x (<= 2x)")
+        if name.startswith("estimate"):
+            known = "known" + name.removeprefix("estimate")
+            print(f"goal: {name} full fit {times[name]:.2f} s vs {known} {times[known]:.2f} s = "
+                  f"{times[name] / times[known]:.1f}x (<= 2x)")
 
 
 def bench_decision(args, touches, repeats: int = 5) -> None:
@@ -271,13 +306,13 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
     recon = Reconstructor(replace(base, num_threads=args.threads, model_dir=args.model,
                                   patches=replace(base.patches, offsets=())))
     recon.set_object(pose, scale)
-    for i, (p, d) in enumerate(touches[: args.touches]):
+    sensor_poses = sensor_poses_world(touches, obj.vertices, obj.faces, pose, scale)
+    for i, (p, d, *_) in enumerate(touches[: args.touches + 1]):
         world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
-        recon.add_patch(i, world, np.zeros_like(world), scale * d.astype(np.float64))
-    recon.fit(warm_start=False)
-    p, d = touches[args.touches]
-    world = scale * p.astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
-    recon.add_patch(args.touches, world, np.zeros_like(world), scale * d.astype(np.float64))
+        recon.add_patch(i, world, np.zeros_like(world), scale * d.astype(np.float64),
+                        sensor_pose_world=sensor_poses[i])
+        if i + 1 == args.touches:
+            recon.fit(warm_start=False)
     warm = recon.fit()
     recon.suggest_touches(16)  # warm-up (the prior precision is computed once per model)
     times = []

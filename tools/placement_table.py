@@ -6,9 +6,10 @@
 Reads placement_<condition>.csv (evaluate --placement ... --placement-error ..., 20 touches,
 12 unseen procedural + 10 real test objects; commands in tools/regenerate_results.sh; the
 `_mean_code` run is the estimate before matched codes and offsets, `_no_polish` the one
-without the survivors' polish (shipped before), `_size_principle` (and `_tilt10_size_principle`)
-the candidate with free space and the size principle (not shipped), kept for comparison: `--recon-config
-src/touchsdf_recon/config/ablations/recon_placement_<mean_code|no_polish|size_principle>.yaml`)
+without the survivors' polish, `_before_free_space` the configuration shipped before session 22 (no
+sensor free space, the search ranked by its loss alone, every mesh piece), kept for comparison:
+`--recon-config src/touchsdf_recon/config/ablations/recon_placement_<mean_code|no_polish>.yaml`
+or `ablations/recon_before_free_space.yaml`)
 and gives,
 per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to the known
 placement, and the placement error after the fit: centre offset (mm), |size error| (%), and the
@@ -33,19 +34,19 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results"
 CONDITIONS = {  # CSV stem -> label (the first is the reference of the ratio)
     "placement_known": "known (the truth)",
+    "placement_known_before_free_space": "known, before session 22 (no free space)",
     "placement_known_2cm20any": "known, told 2 cm / 20 % / any yaw off",
     "placement_estimate_1cm10": "estimate, told 1 cm / 10 % / 0 deg off",
-    "placement_estimate_2cm20any_mean_code": "estimate from the mean code (before), told 2 cm "
-                                             "/ 20 % / any yaw off",
+    "placement_estimate_2cm20any_mean_code": "estimate from the mean code (no free space, "
+                                             "before), told 2 cm / 20 % / any yaw off",
+    "placement_estimate_2cm20any_no_polish": "estimate without the polish (no free space, "
+                                             "before), told 2 cm / 20 % / any yaw off",
+    "placement_estimate_2cm20any_before_free_space": "estimate before session 22 (no free space, "
+                                                     "ranked by loss), told 2 cm / 20 % / any yaw off",
     "placement_estimate_2cm20any": "estimate, told 2 cm / 20 % / any yaw off",
-    "placement_estimate_2cm20any_no_polish": "estimate without the polish (before), told 2 cm "
-                                             "/ 20 % / any yaw off",
-    "placement_estimate_2cm20any_size_principle": "estimate + free space + size principle (not "
-                                                  "shipped), told 2 cm / 20 % / any yaw off",
+    "placement_estimate_2cm20any_tilt10_before_free_space": "estimate (+ tilt) before session 22, "
+                                                            "told 2 cm / 20 % / any yaw / 10 deg",
     "placement_estimate_2cm20any_tilt10": "estimate (+ tilt), told 2 cm / 20 % / any yaw / 10 deg",
-    "placement_estimate_2cm20any_tilt10_size_principle": "estimate (+ tilt) + free space + size "
-                                                         "principle (not shipped), told 2 cm / "
-                                                         "20 % / any yaw / 10 deg",
 }
 SPLITS = {"unseen": "unseen procedural", "real-test": "real test"}
 YAW_VISIBLE = ("mug", "camera")

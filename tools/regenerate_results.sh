@@ -126,18 +126,26 @@ placement_ablation() {
 }
 placement_ablation mean_code  # the search before matched codes and offsets
 placement_ablation no_polish  # without the survivors' polish (shipped before)
-placement_ablation size_principle  # free space + the size principle + largest piece (not shipped)
+# Known and estimate as shipped before session 22 (no sensor free space, the search ranked by
+# its loss alone, every piece of the final mesh; ablations/recon_before_free_space.yaml)
+BEFORE="--recon-config src/touchsdf_recon/config/ablations/recon_before_free_space.yaml"
+timed placement_known_before_free_space evaluate $PLACED $BEFORE \
+  --output runs/placement/known_before_free_space
+keep runs/placement/known_before_free_space/results.csv \
+  docs/results/placement_known_before_free_space.csv
+timed placement_estimate_2cm20any_before_free_space evaluate $PLACED --placement estimate \
+  --placement-error 0.02,0.2,any,0 $BEFORE --output runs/placement/est_2cm20any_before_free_space
+keep runs/placement/est_2cm20any_before_free_space/results.csv \
+  docs/results/placement_estimate_2cm20any_before_free_space.csv
 timed placement_estimate_2cm20any_tilt10 evaluate $PLACED --placement estimate --estimate-tilt \
   --placement-error 0.02,0.2,any,10 --output runs/placement/est_2cm20any_tilt10
 keep runs/placement/est_2cm20any_tilt10/results.csv \
   docs/results/placement_estimate_2cm20any_tilt10.csv
-# ... and the same with the size-principle candidate (not shipped)
-timed placement_estimate_2cm20any_tilt10_size_principle evaluate $PLACED --placement estimate \
-  --estimate-tilt --placement-error 0.02,0.2,any,10 \
-  --recon-config src/touchsdf_recon/config/ablations/recon_placement_size_principle.yaml \
-  --output runs/placement/est_2cm20any_tilt10_size_principle
-keep runs/placement/est_2cm20any_tilt10_size_principle/results.csv \
-  docs/results/placement_estimate_2cm20any_tilt10_size_principle.csv
+timed placement_estimate_2cm20any_tilt10_before_free_space evaluate $PLACED --placement estimate \
+  --estimate-tilt --placement-error 0.02,0.2,any,10 $BEFORE \
+  --output runs/placement/est_2cm20any_tilt10_before_free_space
+keep runs/placement/est_2cm20any_tilt10_before_free_space/results.csv \
+  docs/results/placement_estimate_2cm20any_tilt10_before_free_space.csv
 timed placement_pose evaluate --instances 1000-1001 --touches 20 --placement estimate \
   --estimate-tilt --rotations none x:10 y:10 z:10 --workers 2 --output runs/placement/pose_estimate
 keep runs/placement/pose_estimate/results.csv docs/results/pose_sensitivity_estimate.csv

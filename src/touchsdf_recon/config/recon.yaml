@@ -27,8 +27,11 @@ support:                   # free space the placement implies (lower-bound sampl
   seed: 0
 
 sensor_free_space:         # the sensor's body and unpressed skin stood where the object is not:
-                           # lower-bound samples from each touch's LocalSurface.sensor_pose
-  enabled: false
+                           # lower-bound samples from each touch's LocalSurface.sensor_pose, in
+                           # the geometry of sensor_config (a driver of another sensor names its
+                           # own); on since session 22: known fits 0.46x / 0.93x the CD30k
+                           # (procedural / real), and the placement search keeps sizes it lost
+  enabled: true
   samples_per_touch: 150   # spread over the body cylinder and the shrunk skin hemisphere
   skin_margin_m: 0.005     # the skin may be pressed in this far (tactip max_penetration_m)
   seed: 0
@@ -79,9 +82,10 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   contact_weight: 1.0
   contact_radius: 0.6      # footprint (normalised units) where the resting point is sought
   contact_samples: 96
-  area_exponent: 0.0       # the size principle (off): rank the halving and the final choice by
+  area_exponent: 1.0       # the size principle: rank the halving and the final choice by
   untouched_weight: 0.0    # loss * area^area_exponent * (1 + untouched_weight * share of the
-                           # surface > untouched_radius from every touch) (results.md)
+                           # surface > untouched_radius from every touch); area: the convex hull
+                           # of the probes inside (results.md; 0 and 0: by the loss alone)
   untouched_radius: 0.15   # told normalised units (0.15 = 3 cm at 0.2 m)
   untouched_probes: 4096   # random points of each hypothesis's box that find its surface
   untouched_shell: 0.02    # ... those with |SDF| < this (normalised units)
@@ -129,3 +133,5 @@ final_meshing:             # the `reconstruct` service and reconstruct_object
   coarse_resolution: 32
   mode: coarse_to_fine
   bf16: auto
+  keep_largest_component: true  # drop floating blobs where no sample constrains the SDF (every
+                                # category is one part; live meshes keep them, as fitted)
