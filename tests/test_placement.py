@@ -491,8 +491,9 @@ def test_of_two_placements_that_explain_the_touches_alike_the_smaller_surface_wi
     true = Hypothesis(torch.zeros(4))
     still = dict(lr_latent=1e-12, lr_translation=1e-12, lr_rotation=1e-12, lr_log_scale=1e-12)
     for weighted in (False, True):
+        off = dict(area_exponent=0.0, untouched_weight=0.0)  # the ranking by loss alone
         config = PlacementConfig(mode="estimate", survivors=2, window=5, search_iterations=5,
-                                 **still, **({term: weight} if weighted else {}))
+                                 **still, **{**off, **({term: weight} if weighted else {})})
         fit = fit_placement(decoder, top, np.zeros(600), up, [true, larger], config,
                             FitConfig(), iterations=5)
         sizes = [round(math.exp(h.log_scale), 2) for h in fit.hypotheses]

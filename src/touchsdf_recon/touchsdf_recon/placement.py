@@ -117,7 +117,7 @@ class PlacementConfig:
     # Hypothesis.loss stays the fit loss). Both from untouched_probes random points of each
     # hypothesis's object box: the convex hull of those inside it (SDF < untouched_shell),
     # told frame, and those on its surface (|SDF| < untouched_shell).
-    area_exponent: float = 0.0
+    area_exponent: float = 1.0
     untouched_weight: float = 0.0
     untouched_radius: float = 0.15  # told normalised units (0.15 = 3 cm at 0.2 m)
     untouched_probes: int = 4096

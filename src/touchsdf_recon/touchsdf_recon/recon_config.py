@@ -88,7 +88,8 @@ class ReconConfig:
     active_touch: ActiveTouchConfig = field(default_factory=ActiveTouchConfig)
     live_meshing: MeshingConfig = field(
         default_factory=lambda: MeshingConfig(resolution=128, coarse_resolution=16))
-    final_meshing: MeshingConfig = field(default_factory=MeshingConfig)
+    final_meshing: MeshingConfig = field(  # the largest piece: free space can leave blobs
+        default_factory=lambda: MeshingConfig(keep_largest_component=True))
     num_threads: int = 2
     sensor_config: str = ""  # sensor geometry YAML for active touch; empty: the shared tactip.yaml
 

@@ -29,7 +29,7 @@ class SensorFreeSpace:
     """Lower-bound samples from each touch's sensor pose (config/recon.yaml
     `sensor_free_space:`)."""
 
-    enabled: bool = False
+    enabled: bool = True  # since session 22 (recon.yaml)
     samples_per_touch: int = 150  # beside a patch's 500 surface points and their offsets
     # the skin may be pressed in this far at the touch (the tactile image saturates at
     # tactip.yaml max_penetration_m, 5 mm): the free hemisphere is the skin shrunk by it
