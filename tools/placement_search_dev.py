@@ -214,17 +214,35 @@ def _known_recon(d: dict, config):
     return recon
 
 
+def _winding_sdf(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Signed distance with the generalised winding number's sign: far from some procedural
+    meshes (guitar:1000, mug:1000) the pseudonormal sign of sdf_data.signed_distance is wrong for
+    about 0.02 % of uniform box points (|d| up to 0.97; none within 0.1 of the surface), which
+    here read as free-space bounds 88 mm inside the guitar."""
+    import igl
+
+    d, _, _, _ = igl.signed_distance(
+        np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(vertices, np.float64),
+        np.ascontiguousarray(faces, np.int64), sign_type=igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)
+    return np.asarray(d, dtype=np.float64)
+
+
 def targets(seed: int, error: str, patches: dict) -> None:
     """How far the fit samples' target SDFs are from the true SDF at their points (normalised
     units), per kind of sample: the patch points (target 0) and each along-normal offset. An
-    inward offset deeper than half a wall lands beyond it, where the true SDF is positive."""
+    inward offset deeper than half a wall lands beyond it, where the true SDF is positive.
+    Then the sensors' free space (sensor_free_space: lower bounds): the share of its samples
+    whose bound exceeds the true SDF by more than 1 mm and the largest excess (mm at the
+    object's scale): a bound above the truth says the sensor stood inside the object."""
     from touchsdf_recon.sdf_data import signed_distance
 
     config = _recon_config(patches=patches)
     offsets = config.patches.offsets
-    print("mean |true SDF - target| of the fit samples (normalised units; 0.01 = 2 mm at 0.2 m)")
-    print("| object | patch points | " + " | ".join(f"offset {e:+g}" for e in offsets) + " |")
-    print("|---|---|" + "---|" * len(offsets))
+    print("mean |true SDF - target| of the fit samples (normalised units; 0.01 = 2 mm at 0.2 m);"
+          " free space: bounds > true SDF + 1 mm (share, largest excess mm)")
+    print("| object | patch points | " + " | ".join(f"offset {e:+g}" for e in offsets)
+          + " | free-space bounds | share above the truth | largest excess (mm) |")
+    print("|---|---|" + "---|" * (len(offsets) + 3))
     for spec in OBJECTS:
         with open(_touches_path(spec, error, seed), "rb") as fh:
             d = pickle.load(fh)
@@ -236,7 +254,16 @@ def targets(seed: int, error: str, patches: dict) -> None:
         n_surface = (len(points) - n_points) // max(1, len(offsets))  # offsets of target-0 points
         ends = [n_points + i * n_surface for i in range(len(offsets) + 1)]
         blocks = np.split(error_abs, ends[:-1]) if offsets else [error_abs]
-        print(f"| {spec} | " + " | ".join(f"{b.mean():.5f}" for b in blocks) + " |", flush=True)
+        free = [p for p in recon.patches.values() if len(p.free_points)]
+        cells = ["0", "-", "-"]
+        if free:
+            pts = np.concatenate([p.free_points for p in free])
+            bound = np.concatenate([p.free_bounds for p in free])
+            excess_m = (bound - _winding_sdf(pts, d["vertices"], d["faces"])) * d["truth_scale"]
+            cells = [str(len(pts)), f"{np.mean(excess_m > 0.001):.2%}",
+                     f"{1000 * max(0.0, float(excess_m.max())):.1f}"]
+        print(f"| {spec} | " + " | ".join(f"{b.mean():.5f}" for b in blocks) + " | "
+              + " | ".join(cells) + " |", flush=True)
 
 
 BASIN_STARTS = ([("yaw", v) for v in (0, 10, 20, 30, 45, 90, 180)]
