@@ -10,11 +10,11 @@ without the survivors' polish, `_before_free_space` the configuration shipped be
 sensor free space, the search ranked by its loss alone, every mesh piece), kept for comparison:
 `--recon-config src/touchsdf_recon/config/ablations/recon_placement_<mean_code|no_polish>.yaml`
 or `ablations/recon_before_free_space.yaml`)
-and gives,
-per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to the known
-placement, and the placement error after the fit: centre offset (mm), |size error| (%), and the
-yaw error (deg) of the objects whose yaw is visible (mugs, cameras; a bowl looks the same
-turned). Objects a run failed on are counted in neither row of a pair.
+and gives, per condition and split, the means over objects of CD30k, F@1%, the CD30k ratio to
+the known placement of the same configuration (the rows before session 22 to its known row),
+and the placement error after the fit: centre offset (mm), |size error| (%), and the yaw error
+(deg) of the objects whose yaw is visible (mugs, cameras; a bowl looks the same turned).
+Objects a run failed on are counted in neither row of a pair.
 
 Then the pose-sensitivity table with the placement estimated (pose_sensitivity_estimate.csv,
 evaluate --placement estimate --estimate-tilt --rotations none x:10 y:10 z:10) beside the same
@@ -48,6 +48,10 @@ CONDITIONS = {  # CSV stem -> label (the first is the reference of the ratio)
                                                             "told 2 cm / 20 % / any yaw / 10 deg",
     "placement_estimate_2cm20any_tilt10": "estimate (+ tilt), told 2 cm / 20 % / any yaw / 10 deg",
 }
+# the known fit each condition's ratio is taken against: the configuration it ran with
+BEFORE = "placement_known_before_free_space"
+REFERENCE = {stem: BEFORE for stem in CONDITIONS
+             if "before" in stem or stem.endswith(("_mean_code", "_no_polish"))}
 SPLITS = {"unseen": "unseen procedural", "real-test": "real test"}
 YAW_VISIBLE = ("mug", "camera")
 
@@ -75,13 +79,15 @@ def main() -> int:
     except FileNotFoundError as err:
         print(f"placement_table: error: {err}", file=sys.stderr)
         return 1
-    reference = next(iter(CONDITIONS))
+    shipped = next(iter(CONDITIONS))
     print("| placement | objects | n | CD30k | F@1% | CD30k / known | centre (mm) | "
           "size (%) | yaw (deg, mugs + cameras) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for split, split_label in SPLITS.items():
-        ref = {r["object"]: r for r in data[reference] if r["split"] == split}
+        refs = {stem: {r["object"]: r for r in data[stem] if r["split"] == split}
+                for stem in (shipped, BEFORE)}
         for stem, label in CONDITIONS.items():
+            ref = refs[REFERENCE.get(stem, shipped)]
             rows = [r for r in data[stem] if r["split"] == split and r["object"] in ref]
             if not rows:
                 continue
