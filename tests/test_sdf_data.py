@@ -184,3 +184,22 @@ def test_cli_writes_resumes_and_reports_errors(tmp_path, fake_objects, capsys):
     assert sdf_data.main(["--objects", "cube:1", "--output", str(out)]) == 1
     err = capsys.readouterr().err
     assert "unknown category" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("spec", ["mug:1000", "guitar:3"])
+def test_points_outside_the_bounding_box_are_outside(spec):
+    """The sign must not flip far from the mesh: with the pseudonormal sign, 5 of 50000 points
+    around mug:1000 and 1 around guitar:3, all outside the mesh's bounding box, came out inside
+    (training samples with the wrong sign)."""
+    from touchsdf_objects.objects import load_object
+
+    obj = load_object(spec)
+    lo, hi = obj.vertices.min(axis=0), obj.vertices.max(axis=0)
+    points = np.random.default_rng(0).uniform(lo - (hi - lo), hi + (hi - lo), size=(50000, 3))
+    outside = ((points < lo) | (points > hi)).any(axis=1)
+    sdf = sdf_data.signed_distance(points, obj.vertices, obj.faces)
+    wrong = outside & (sdf <= 0)
+    assert not wrong.any(), (
+        f"{wrong.sum()} points outside {spec}'s bounding box have SDF <= 0, e.g. "
+        f"{points[wrong][0]} with SDF {sdf[wrong][0]:.3f}")
+    assert (sdf[~outside] < 0).any(), "no point inside the box is inside the mesh: sign lost"

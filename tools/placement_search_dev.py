@@ -214,19 +214,6 @@ def _known_recon(d: dict, config):
     return recon
 
 
-def _winding_sdf(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Signed distance with the generalised winding number's sign: far from some procedural
-    meshes (guitar:1000, mug:1000) the pseudonormal sign of sdf_data.signed_distance is wrong for
-    about 0.02 % of uniform box points (|d| up to 0.97; none within 0.1 of the surface), which
-    here read as free-space bounds 88 mm inside the guitar."""
-    import igl
-
-    d, _, _, _ = igl.signed_distance(
-        np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(vertices, np.float64),
-        np.ascontiguousarray(faces, np.int64), sign_type=igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)
-    return np.asarray(d, dtype=np.float64)
-
-
 def targets(seed: int, error: str, patches: dict) -> None:
     """How far the fit samples' target SDFs are from the true SDF at their points (normalised
     units), per kind of sample: the patch points (target 0) and each along-normal offset. An
@@ -259,7 +246,7 @@ def targets(seed: int, error: str, patches: dict) -> None:
         if free:
             pts = np.concatenate([p.free_points for p in free])
             bound = np.concatenate([p.free_bounds for p in free])
-            excess_m = (bound - _winding_sdf(pts, d["vertices"], d["faces"])) * d["truth_scale"]
+            excess_m = (bound - signed_distance(pts, d["vertices"], d["faces"])) * d["truth_scale"]
             cells = [str(len(pts)), f"{np.mean(excess_m > 0.001):.2%}",
                      f"{1000 * max(0.0, float(excess_m.max())):.1f}"]
         print(f"| {spec} | " + " | ".join(f"{b.mean():.5f}" for b in blocks) + " | "

@@ -2,7 +2,7 @@
 
 Per object, in the normalised frame (bounding box centred, diagonal 1): 5000 points uniform
 in [-1, 1]^3, 20000 near the surface and 10000 uniform in a tight box around the object,
-each with its exact signed distance (libigl, pseudonormal sign: negative inside).
+each with its exact signed distance (libigl, winding-number sign: negative inside).
 
 Near-surface noise: DeepSDF perturbs surface samples with Gaussian noise of variance 0.0025
 and 0.00025 (std 0.05 and 0.0158) for shapes normalised to the unit sphere (radius 1). Our
@@ -94,7 +94,12 @@ class SdfSamples:
 
 
 def signed_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Exact signed distance of points to a watertight mesh (negative inside), float64 (N,)."""
+    """Exact signed distance of points to a watertight mesh (negative inside), float64 (N,).
+
+    The sign is the generalised winding number's, not the pseudonormal's: far from some
+    procedural meshes (mug:1000, guitar:3) the pseudonormal sign was wrong for about 0.02 % of
+    uniform box points, some of them outside the mesh's bounding box (|d| 0.15-0.97 at
+    diagonal 1; tests/test_sdf_data.py), at about the same cost."""
     import igl
 
     p = np.ascontiguousarray(points, dtype=np.float64)
@@ -103,7 +108,7 @@ def signed_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray)
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
     s, _, _, _ = igl.signed_distance(
-        p, v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
+        p, v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER
     )
     return np.asarray(s, dtype=np.float64)
 
