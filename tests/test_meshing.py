@@ -158,3 +158,27 @@ def test_keep_largest_component_drops_floating_blobs():
     np.testing.assert_allclose(big.vertices.mean(0), [0.3, 0.0, 0.0], atol=5e-3)
     assert big.faces.max() == len(big.vertices) - 1, "vertices re-indexed"
     assert mesh_volume(big.vertices, big.faces) == pytest.approx(4 / 3 * np.pi * 0.2**3, rel=0.03)
+
+
+def test_a_piece_next_to_the_largest_stays_a_floating_one_goes():
+    """A handle that marching cubes cut off at a thin neck lies a cell or less from the body
+    and belongs to the shape; a blob half the box away does not (MeshingConfig.attached_gap)."""
+    def body_handle_blob(p):
+        body = np.linalg.norm(p - [0.1, 0.0, 0.0], axis=1) - 0.3
+        handle = np.linalg.norm(p - [0.5, 0.0, 0.0], axis=1) - 0.08  # 0.02 beyond the body
+        blob = np.linalg.norm(p + [0.7, 0.0, 0.0], axis=1) - 0.1
+        return np.minimum(np.minimum(body, handle), blob).astype(np.float32)
+
+    def pieces(gap):
+        mesh = extract_mesh(body_handle_blob, MeshingConfig(
+            resolution=128, coarse_resolution=16, keep_largest_component=True,
+            attached_gap=gap))
+        return np.round(mesh.vertices[:, 0].min(), 2), np.round(mesh.vertices[:, 0].max(), 2)
+
+    everything = extract_mesh(body_handle_blob, MeshingConfig(resolution=128,
+                                                              coarse_resolution=16))
+    assert everything.vertices[:, 0].min() < -0.75, "the blob is meshed when nothing is dropped"
+    assert pieces(0.0) == (-0.2, 0.4), f"largest piece alone: the body, got x in {pieces(0.0)}"
+    assert pieces(0.05) == (-0.2, 0.58), f"body and handle, no blob: got x in {pieces(0.05)}"
+    with pytest.raises(ValueError, match="attached_gap"):
+        MeshingConfig(attached_gap=-0.01)

@@ -134,4 +134,6 @@ final_meshing:             # the `reconstruct` service and reconstruct_object
   mode: coarse_to_fine
   bf16: auto
   keep_largest_component: true  # drop floating blobs where no sample constrains the SDF (every
-                                # category is one part; live meshes keep them, as fitted)
+                                # category is one part; live meshes keep them, as fitted) ...
+  attached_gap: 0.01            # ... but not pieces this close to the largest (normalised units,
+                                # 2 mm at 0.2 m): a handle marching cubes cut off at its neck

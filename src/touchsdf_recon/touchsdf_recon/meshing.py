@@ -48,6 +48,10 @@ class MeshingConfig:
     bf16: Bf16Setting = "auto"  # bfloat16 autocast of the decoder: true, false or auto (where
     # the CPU has bf16 matrix units; precision.py)
     keep_largest_component: bool = False  # drop floating blobs (all six categories are one part)
+    # ... but keep the pieces within attached_gap of the largest (normalised units; 0.01 = 2 mm
+    # at 0.2 m, about a cell of the 256^3 grid): marching cubes cuts a thin handle off at its
+    # neck (mug:1002: 0.0004 from the body, CD30k 0.0003 with it, 0.0017 without)
+    attached_gap: float = 0.01
 
     def __post_init__(self) -> None:
         if self.mode not in ("coarse_to_fine", "dense"):
@@ -68,6 +72,8 @@ class MeshingConfig:
             raise ValueError(f"margin must be >= 1 (Lipschitz bound), got {self.margin}")
         if self.batch_points < 1:
             raise ValueError("batch_points must be >= 1")
+        if not self.attached_gap >= 0:
+            raise ValueError(f"attached_gap must be >= 0, got {self.attached_gap}")
         check_bf16(self.bf16, "meshing bf16")
 
 
@@ -261,10 +267,14 @@ def _marching_cubes(grid: SdfGrid, config: MeshingConfig) -> tuple[np.ndarray, n
     return verts, faces
 
 
-def largest_component(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The connected part (faces sharing vertices) with the most faces, vertices re-indexed."""
+def largest_component(vertices: np.ndarray, faces: np.ndarray, attached_gap: float = 0.0
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The connected part (faces sharing vertices) with the most faces, with every other part
+    that comes within ``attached_gap`` of it (vertex to vertex, the mesh's units), vertices
+    re-indexed: a floating blob goes, a handle cut off at a neck thinner than a cell stays."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
 
     n = len(vertices)
     rows = np.repeat(np.arange(len(faces)), 3)
@@ -274,7 +284,13 @@ def largest_component(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarr
     _, labels = connected_components(adj, directed=False)
     face_label = labels[faces[:, 0]]
     keep_label = np.bincount(face_label).argmax()
-    kept = faces[face_label == keep_label]
+    keep = face_label == keep_label
+    if attached_gap > 0:
+        body = cKDTree(vertices[labels == keep_label])
+        gap, _ = body.query(vertices, distance_upper_bound=attached_gap)
+        near = np.unique(labels[np.isfinite(gap)])  # every part with a vertex that close
+        keep = np.isin(face_label, near)
+    kept = faces[keep]
     used = np.unique(kept)
     remap = np.full(n, -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -289,7 +305,7 @@ def extract_mesh(sdf: SdfFunction, config: MeshingConfig | None = None) -> MeshR
     values, evaluations = grid.values, grid.num_evaluations
     verts, faces = _marching_cubes(grid, config)
     if config.keep_largest_component and len(faces):
-        verts, faces = largest_component(verts, faces)
+        verts, faces = largest_component(verts, faces, config.attached_gap)
     message = ""
     if len(faces) == 0:
         message = (
