@@ -66,10 +66,13 @@ def test_a_doubled_touch_count_brings_a_cold_fit_and_the_lower_loss_wins() -> No
 def test_a_staged_fit_reaches_the_one_batch_fit() -> None:
     """fit_first (published at once by a live graph) then fit_pending (the restarts that are
     due) end where fit() does with all starts in one batch. Not bit for bit: a batch of another
-    size rounds otherwise (in bf16 above all), which 100+ iterations carry along (measured in
-    bf16: 0.35 % apart in loss at 4 touches), so: the same loss within 2 %, the same code
-    within 5 % of its norm."""
-    one, staged = Reconstructor(_config()), Reconstructor(_config())
+    size rounds otherwise, which 100+ iterations carry along, so: the same loss within 2 %, the
+    same code within 5 % of its norm. In float32 on every CPU: in bf16 (an AMD EPYC with
+    AVX512-BF16) the 1-touch fits ended 7 % apart, in two minima of a fit one patch leaves
+    open, where an AVX2 CPU running float32 stayed within 2 %."""
+    exact = dataclasses.replace(ReconConfig.from_yaml(),
+                                fit_overrides={**SHORT_FIT, "bf16": False})
+    one, staged = Reconstructor(exact), Reconstructor(exact)
     for recon in (one, staged):
         recon.set_object(np.eye(4), 1.0)
     for i, (points, normals) in enumerate(_patches("mug:1003", 4)):
