@@ -4,8 +4,10 @@
     python tools/active_touch_table.py [--figure docs/figures/active_vs_random.png]
 
 Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
-at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_before" the configuration
-shipped before the real-object prior; commands in tools/regenerate_results.sh, steps active_*)
+at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" active candidates
+1 cm from the touches as shipped until session 23 (beside the shipped random runs), "_before"
+the configuration shipped before the real-object prior; commands in
+tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
 count over the objects both strategies finished, then the issue's two goals: active's touch
 count that reaches random's 20-touch mean F@1%, and active's CD30k at 10 touches against
@@ -27,16 +29,27 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
-VARIANTS = {"": "shipped prior and fit", "_before": "procedural prior, warm chain (shipped before)"}
+VARIANTS = {"": "shipped prior and fit",
+            "_1cm": "1 cm spacing (shipped before session 23)",
+            "_before": "procedural prior, warm chain (shipped before)"}
+# a variant that changes only where active touches go shares the shipped random runs
+RANDOM_OF = {"_1cm": ""}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
+
+
+def _path(strategy: str, split: str, variant: str) -> Path:
+    """The CSV of one strategy's runs on one object set under a variant."""
+    if strategy == "random":
+        variant = RANDOM_OF.get(variant, variant)
+    return RESULTS / f"active_{strategy}_{split}{variant}.csv"
 
 
 def load(split: str, variant: str = "") -> dict[str, dict[str, dict[int, dict[str, float]]]]:
     """strategy -> object -> touches -> metric values (objects both strategies have)."""
     data: dict = {}
     for strategy in STRATEGIES:
-        path = RESULTS / f"active_{strategy}_{split}{variant}.csv"
+        path = _path(strategy, split, variant)
         if not path.is_file():
             raise FileNotFoundError(f"{path} missing (run ONLY=active tools/regenerate_results.sh)")
         table: dict = defaultdict(dict)
@@ -86,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figure", type=Path, default=None, help="write the curves here (PNG)")
     args = parser.parse_args(argv)
-    found = [v for v in VARIANTS if all((RESULTS / f"active_{s}_{split}{v}.csv").is_file()
+    found = [v for v in VARIANTS if all(_path(s, split, v).is_file()
                                         for s in STRATEGIES for split in SPLITS)]
     if "" not in found:
         print(f"active_touch_table: error: {RESULTS}/active_*.csv missing (run ONLY=active "

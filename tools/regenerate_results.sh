@@ -162,6 +162,15 @@ for strategy in random active; do
   keep "runs/active/${strategy}_real_test/results.csv" \
     "docs/results/active_${strategy}_real_test.csv"
 done
+# Active touch as shipped until session 23: candidates 1 cm from every touch (2.5 cm since;
+# ablations/recon_active_1cm.yaml)
+ONE_CM="--recon-config src/touchsdf_recon/config/ablations/recon_active_1cm.yaml"
+timed active_1cm_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE $ONE_CM \
+  --output runs/active/active_1cm_unseen
+keep runs/active/active_1cm_unseen/results.csv docs/results/active_active_unseen_1cm.csv
+timed active_1cm_real_test evaluate --instances none --real test --strategy active $ACTIVE \
+  $ONE_CM --output runs/active/active_1cm_real_test
+keep runs/active/active_1cm_real_test/results.csv docs/results/active_active_real_test_1cm.csv
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \

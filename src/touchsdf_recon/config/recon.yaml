@@ -109,7 +109,8 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   approach_clearance: 0.8  # contact to the body's end (sensor_config), keeps approach_clearance
                            # x the skin radius from the surface (8 samples; the SDF saturates at
                            # the fit's clamp), and points 1 mm under the patch disc are inside
-  min_separation_m: 0.01   # from every touched point
+  min_separation_m: 0.025  # from every touched point (1 cm before session 23: touches kept
+                           # apart see more of the shape; results.md, "Active touch")
   min_height_m: 0.02       # above the table (lower side touches put the sensor into it)
   min_normal_z: -0.2       # outward normal's world z at least this (no touch from below)
   free_space_candidates: 0 # also this many candidates in free space where the surface may be
