@@ -5,7 +5,8 @@
 
 Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
 at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" active candidates
-1 cm from the touches as shipped until session 23 (beside the shipped random runs), "_before"
+1 cm from the touches as shipped until session 23 and "_4cm" 4 cm (both beside the shipped
+random runs), "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -31,9 +32,10 @@ RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
 VARIANTS = {"": "shipped prior and fit",
             "_1cm": "1 cm spacing (shipped before session 23)",
+            "_4cm": "4 cm spacing (not shipped)",
             "_before": "procedural prior, warm chain (shipped before)"}
 # a variant that changes only where active touches go shares the shipped random runs
-RANDOM_OF = {"_1cm": ""}
+RANDOM_OF = {"_1cm": "", "_4cm": ""}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 
@@ -86,13 +88,15 @@ def report(data: dict, label: str) -> None:
     act_cd = means(data["active"], "chamfer_distance_30k")
     top = max(counts)
     reach = next((n for n in counts if act_f[n] >= rand_f[top]), None)
+    met = reach is not None and reach <= 10
     print(f"\ngoal 1: random's {top}-touch mean F@1% {rand_f[top]:.3f} is reached by active at "
-          + (f"{reach} touches (F@1% {act_f[reach]:.3f})" if reach else "no touch count"))
+          + (f"{reach} touches (F@1% {act_f[reach]:.3f})" if reach else "no touch count")
+          + f" (goal: <= 10 touches: {'met' if met else 'not met'})")
     if 10 in counts:
         below = 100 * (1 - act_cd[10] / rand_cd[10])
         print(f"goal 2: CD30k at 10 touches, active {act_cd[10]:.5f} vs random "
-              f"{rand_cd[10]:.5f}: active {abs(below):.0f} % {'below' if below >= 0 else 'above'}"
-              " random's (goal: >= 30 % below)")
+              f"{rand_cd[10]:.5f}: active {abs(below):.1f} % {'below' if below >= 0 else 'above'}"
+              f" random's (goal: >= 30 % below: {'met' if below >= 30 else 'not met'})")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -171,6 +171,14 @@ keep runs/active/active_1cm_unseen/results.csv docs/results/active_active_unseen
 timed active_1cm_real_test evaluate --instances none --real test --strategy active $ACTIVE \
   $ONE_CM --output runs/active/active_1cm_real_test
 keep runs/active/active_1cm_real_test/results.csv docs/results/active_active_real_test_1cm.csv
+# ... and 4 cm (not shipped; ablations/recon_active_4cm.yaml)
+FOUR_CM="--recon-config src/touchsdf_recon/config/ablations/recon_active_4cm.yaml"
+timed active_4cm_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE $FOUR_CM \
+  --output runs/active/active_4cm_unseen
+keep runs/active/active_4cm_unseen/results.csv docs/results/active_active_unseen_4cm.csv
+timed active_4cm_real_test evaluate --instances none --real test --strategy active $ACTIVE \
+  $FOUR_CM --output runs/active/active_4cm_real_test
+keep runs/active/active_4cm_real_test/results.csv docs/results/active_active_real_test_4cm.csv
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
