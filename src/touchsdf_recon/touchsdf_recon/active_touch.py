@@ -55,9 +55,9 @@ class ActiveTouchConfig:
     # fit's clamp, 0.1 = 20 mm at 0.2 m), and the patch is held up.
     approach_samples: int = 8
     approach_clearance: float = 0.8
-    # from every touched point (metres): 2.5 cm since session 23 (1 cm before): the posterior
-    # is confident where the fit is wrong, and touches kept apart see more of the shape
-    # (results.md, "Active touch": F@1% and CD30k better on both object sets)
+    # from every touched point (metres): 2.5 cm since session 23 (1 cm before): touches kept
+    # apart see more of the shape, where the posterior may be confident and wrong (results.md,
+    # "Active touch": F@1% and CD30k better on both object sets)
     min_separation_m: float = 0.025
     min_height_m: float = 0.02  # above the table (metres): the sensor radius, lower side
     # touches would put the sensor into the table
