@@ -77,7 +77,10 @@ def test_the_graph_estimates_the_placement_it_was_not_told(ros_graph, tmp_path):
     assert math.isnan(last.chamfer_distance), "recon has no truth to score against"
     estimate = max(placements.messages, key=lambda p: p.num_touches)
     assert estimate.mode == "estimate" and len(estimate.hypothesis_loss) >= 1
-    assert list(estimate.hypothesis_loss) == sorted(estimate.hypothesis_loss)
+    # best first by the size principle's key (loss x hull area), so the losses need not rise
+    assert all(math.isfinite(x) and x > 0 for x in estimate.hypothesis_loss), \
+        estimate.hypothesis_loss
+    assert len(estimate.hypothesis_yaw_deg) == len(estimate.hypothesis_loss)
     after = placement_error_of(pose_to_matrix(estimate.pose), estimate.scale, true_pose,
                                true_scale)
     assert after["placement_position_error_mm"] < 0.6 * told_error["placement_position_error_mm"], \

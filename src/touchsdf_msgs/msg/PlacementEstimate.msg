@@ -22,7 +22,9 @@ geometry_msgs/Pose told_pose
 float64 told_scale
 
 # How sure: the surviving hypotheses of the fit, best first (yaw about the table normal relative
-# to the told pose, deg; size relative to the told one; final fit loss), and the largest yaw
+# to the told pose, deg; size relative to the told one; final fit loss; "best" ranks by the fit
+# loss times the hypothesis's hull area^placement.area_exponent, the size principle, so with it
+# on the losses need not rise along the list), and the largest yaw
 # difference from the best among those whose loss is within 1.5x of it (0: one clear winner;
 # large for objects that look the same turned, such as bowls).
 float32[] hypothesis_yaw_deg
