@@ -162,23 +162,21 @@ for strategy in random active; do
   keep "runs/active/${strategy}_real_test/results.csv" \
     "docs/results/active_${strategy}_real_test.csv"
 done
-# Active touch as shipped until session 23: candidates 1 cm from every touch (2.5 cm since;
-# ablations/recon_active_1cm.yaml)
-ONE_CM="--recon-config src/touchsdf_recon/config/ablations/recon_active_1cm.yaml"
-timed active_1cm_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE $ONE_CM \
-  --output runs/active/active_1cm_unseen
-keep runs/active/active_1cm_unseen/results.csv docs/results/active_active_unseen_1cm.csv
-timed active_1cm_real_test evaluate --instances none --real test --strategy active $ACTIVE \
-  $ONE_CM --output runs/active/active_1cm_real_test
-keep runs/active/active_1cm_real_test/results.csv docs/results/active_active_real_test_1cm.csv
-# ... and 4 cm (not shipped; ablations/recon_active_4cm.yaml)
-FOUR_CM="--recon-config src/touchsdf_recon/config/ablations/recon_active_4cm.yaml"
-timed active_4cm_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE $FOUR_CM \
-  --output runs/active/active_4cm_unseen
-keep runs/active/active_4cm_unseen/results.csv docs/results/active_active_unseen_4cm.csv
-timed active_4cm_real_test evaluate --instances none --real test --strategy active $ACTIVE \
-  $FOUR_CM --output runs/active/active_4cm_real_test
-keep runs/active/active_4cm_real_test/results.csv docs/results/active_active_real_test_4cm.csv
+# Active touch under a spacing ablation (ablations/recon_active_NAME.yaml): both object sets,
+# beside the shipped random runs (tools/active_touch_table.py's variant _NAME)
+active_ablation() {
+  local name=$1 config="--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml"
+  timed "active_${name}_unseen" evaluate --instances 1000-1001 --strategy active $ACTIVE \
+    $config --output "runs/active/active_${name}_unseen"
+  keep "runs/active/active_${name}_unseen/results.csv" \
+    "docs/results/active_active_unseen_${name}.csv"
+  timed "active_${name}_real_test" evaluate --instances none --real test --strategy active \
+    $ACTIVE $config --output "runs/active/active_${name}_real_test"
+  keep "runs/active/active_${name}_real_test/results.csv" \
+    "docs/results/active_active_real_test_${name}.csv"
+}
+active_ablation 1cm  # candidates 1 cm from every touch, as shipped until session 23 (2.5 cm since)
+active_ablation 4cm  # 4 cm (not shipped)
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
