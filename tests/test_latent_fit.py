@@ -184,6 +184,29 @@ def test_a_batched_fit_equals_separate_fits_of_each_start(sphere_family):
     assert fit_latents(dec, pts, sdf, [], config) == []
 
 
+def test_cold_starts_run_their_minimum_and_warm_starts_keep_their_early_stop(sphere_family):
+    """min_iterations_cold holds a cold start (mean code) past a tolerance test that would stop
+    it at its second window, in fit_latent and fit_latents alike; warm starts stop as before."""
+    dec, latents = sphere_family
+    pts, sdf = _touch_points(0.3, 200, seed=6)
+    mean = latents.mean(0)
+    loose = FitConfig(lr=1e-2, lr_warm=3e-3, max_iterations=300, max_iterations_warm=300,
+                      tol=0.99, window=10, bf16=False)  # a window not 99 % below the last stops
+    held = FitConfig(**{**loose.__dict__, "min_iterations_cold": 150})
+    assert fit_latent(dec, pts, sdf, loose, mean_latent=mean).iterations == 20, \
+        "the loose tolerance should stop a plain cold fit at its second window"
+    cold = fit_latent(dec, pts, sdf, held, mean_latent=mean)
+    assert cold.iterations >= 150, f"cold fit stopped at {cold.iterations} < min_iterations_cold"
+    warm = fit_latent(dec, pts, sdf, held, init_latent=latents[1])
+    assert warm.iterations == 20, f"a warm fit should ignore min_iterations_cold ({warm.iterations})"
+    batched = fit_latents(dec, pts, sdf, [Start(latents[1], warm=True),
+                                          Start(initial_latent(held, 8, mean), warm=False)], held)
+    assert [r.iterations for r in batched] == [warm.iterations, cold.iterations], \
+        "the batched fit should hold its cold row as long as fit_latent does, and no longer"
+    with pytest.raises(ValueError, match="min_iterations"):
+        FitConfig(min_iterations_cold=-1)
+
+
 def test_a_fit_asked_to_stop_ends_at_the_next_iteration(sphere_family):
     dec, latents = sphere_family
     pts, sdf = _touch_points(0.35, 200, 0)

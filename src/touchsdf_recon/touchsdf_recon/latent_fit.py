@@ -53,6 +53,11 @@ class FitConfig:
     window: int = 20  # iterations per loss window (early stop and scheduler)
     tol: float = 0.0  # stop when the windowed loss falls by less than tol (relative); 0 = off
     min_iterations: int = 0  # never stop earlier than this
+    # a cold start (mean or random code) never stops earlier than this either: from far off the
+    # windowed loss of random subsets stalls for a window long before the fit has converged, and
+    # a cold restart stopped there loses to the warm chain it was meant to challenge (results.md,
+    # "Cold starts that stop too early")
+    min_iterations_cold: int = 0
     seed: int = 0  # point subsets and random init
 
     def __post_init__(self) -> None:
@@ -75,6 +80,8 @@ class FitConfig:
         if self.full_pass_points < 1:
             raise ValueError(f"full_pass_points must be >= 1, got {self.full_pass_points}")
         check_bf16(self.bf16, "latent_fit bf16")
+        if self.min_iterations < 0 or self.min_iterations_cold < 0:
+            raise ValueError("min_iterations and min_iterations_cold must be >= 0")
         if self.points_per_iteration < 0 or self.window < 1 or self.tol < 0:
             raise ValueError("points_per_iteration >= 0, window >= 1 and tol >= 0 required")
 
@@ -199,6 +206,12 @@ def _fit_loss(pred: torch.Tensor, target: torch.Tensor, bound: torch.Tensor | No
     return bounded_clamped_l1(pred, target, bound, delta)
 
 
+def _min_iterations(config: FitConfig, warm: bool) -> int:
+    """Iterations before the tolerance test may stop a fit (warm or cold start)."""
+    return config.min_iterations if warm else max(config.min_iterations,
+                                                  config.min_iterations_cold)
+
+
 def fit_latent(
     decoder: torch.nn.Module,
     points: np.ndarray | torch.Tensor,
@@ -232,6 +245,7 @@ def fit_latent(
         z0 = initial_latent(config, latent_size, mean_latent)
         max_it = config.max_iterations
         lr = config.lr
+    min_it = _min_iterations(config, warm=init_latent is not None)
     latent = z0.requires_grad_(True)
     opt = torch.optim.Adam([latent], lr=lr)
     sched = None
@@ -262,7 +276,7 @@ def fit_latent(
                 recent = float(np.mean(history[-w:]))
                 if sched is not None:
                     sched.step(recent)
-                if config.tol > 0 and it + 1 >= max(config.min_iterations, 2 * w):
+                if config.tol > 0 and it + 1 >= max(min_it, 2 * w):
                     before = float(np.mean(history[-2 * w : -w]))
                     if before <= 0 or (before - recent) / before < config.tol:
                         converged = True
@@ -357,6 +371,7 @@ def fit_latents(
             raise ValueError(f"a start has {z.shape[0]} values, decoder expects {latent_size}")
         rows.append(z.requires_grad_(True))
     max_its = [config.max_iterations_warm if s.warm else config.max_iterations for s in starts]
+    min_its = [_min_iterations(config, s.warm) for s in starts]
     lrs = [(config.lr_warm if config.lr_warm is not None else config.lr) if s.warm
            else config.lr for s in starts]
     opt = torch.optim.Adam([{"params": [z], "lr": lr} for z, lr in zip(rows, lrs, strict=True)])
@@ -395,7 +410,7 @@ def fit_latents(
                 if config.scheduler == "plateau":
                     group = opt.param_groups[i]
                     group["lr"] = plateaus[i].step(recent, group["lr"])
-                if config.tol > 0 and len(hist) >= max(config.min_iterations, 2 * w):
+                if config.tol > 0 and len(hist) >= max(min_its[i], 2 * w):
                     before = float(np.mean(hist[-2 * w : -w]))
                     if before <= 0 or (before - recent) / before < config.tol:
                         converged[i] = True
