@@ -61,6 +61,16 @@ timed real_test_thin_walls evaluate --instances none --real test --touches $TOUC
   --workers 2 --recon-config src/touchsdf_recon/config/ablations/recon_thin_walls.yaml \
   --output runs/eval_real_test_thin_walls
 keep runs/eval_real_test_thin_walls/results.csv docs/results/real_test_thin_walls.csv
+# Cold starts held for 300 iterations past the early stop (not shipped; results.md, "Cold starts
+# that stop too early"): the real test split and the 12 unseen objects of the active/placement
+# tables, warm chain with cold restarts.
+COLD_MIN300=src/touchsdf_recon/config/ablations/recon_cold_min300.yaml
+timed real_test_cold_min300 evaluate --instances none --real test --touches $TOUCHES \
+  --workers 2 --recon-config $COLD_MIN300 --output runs/eval_real_test_cold300
+keep runs/eval_real_test_cold300/results.csv docs/results/real_test_cold_min300.csv
+timed unseen12_cold_min300 evaluate --instances 1000-1001 --touches $TOUCHES --workers 2 \
+  --recon-config $COLD_MIN300 --output runs/eval_unseen12_cold300
+keep runs/eval_unseen12_cold300/results.csv docs/results/unseen12_cold_min300.csv
 # What the prior can express: its latent fit to each object's dense SDF samples (no touches).
 timed prior_ceiling_real_test python tools/prior_ceiling.py --real test \
   --output runs/prior_ceiling/real_test
@@ -177,6 +187,10 @@ active_ablation() {
 }
 active_ablation 1cm  # candidates 1 cm from every touch, as shipped until session 23 (2.5 cm since)
 active_ablation 4cm  # 4 cm (not shipped)
+# Active touch with the cold starts held 300 iterations (real test split only; not shipped)
+timed active_cold_min300_real_test evaluate --instances none --real test --strategy active \
+  $ACTIVE --recon-config $COLD_MIN300 --output runs/active_real_cold300
+keep runs/active_real_cold300/results.csv docs/results/active_active_real_test_cold_min300.csv
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
