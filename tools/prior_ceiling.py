@@ -67,8 +67,14 @@ def ceiling_row(spec: str, model_dir: str | None, num_points: int, seed: int) ->
     recon = Reconstructor(config)  # the shipped fit recipe, decoder and training codes
     truth = load_object(spec)
 
+    # every piece of the mesh: the ceiling measures what the decoder expresses, and the final
+    # meshing's largest piece drops real parts of these dense fits that marching cubes cut off
+    # more than attached_gap away (objsim:wineglass's foot, ycb:025_mug's handle, the YCB
+    # bowl's thin wall: results.md, "The final mesh's largest piece on dense fits")
+    meshing = dataclasses.replace(config.final_meshing, keep_largest_component=False)
+
     def score(latent: torch.Tensor) -> dict:
-        mesh = mesh_decoder(recon.decoder, latent, config.final_meshing)
+        mesh = mesh_decoder(recon.decoder, latent, meshing)
         return mesh_metrics(mesh.vertices, mesh.faces, truth.vertices, truth.faces, seed)
 
     t0 = time.perf_counter()

@@ -54,9 +54,10 @@ class FitConfig:
     tol: float = 0.0  # stop when the windowed loss falls by less than tol (relative); 0 = off
     min_iterations: int = 0  # never stop earlier than this
     # a cold start (mean or random code) never stops earlier than this either: from far off the
-    # windowed loss of random subsets stalls for a window long before the fit has converged, and
-    # a cold restart stopped there loses to the warm chain it was meant to challenge (results.md,
-    # "Cold starts that stop too early")
+    # windowed loss of random subsets stalls for a window long before the fit has converged
+    # (the shipped recipe stops cold starts at ~100 iterations); 300 measured in session 24 and
+    # not better on the means, the early stop acting as a regulariser (results.md, "Cold starts
+    # that stop too early"), so 0 (off) by default
     min_iterations_cold: int = 0
     seed: int = 0  # point subsets and random init
 
