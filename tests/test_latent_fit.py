@@ -1,5 +1,7 @@
 """Test-time latent optimisation on a tiny auto-decoder trained on spheres of several radii."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -192,7 +194,7 @@ def test_cold_starts_run_their_minimum_and_warm_starts_keep_their_early_stop(sph
     mean = latents.mean(0)
     loose = FitConfig(lr=1e-2, lr_warm=3e-3, max_iterations=300, max_iterations_warm=300,
                       tol=0.99, window=10, bf16=False)  # a window not 99 % below the last stops
-    held = FitConfig(**{**loose.__dict__, "min_iterations_cold": 150})
+    held = dataclasses.replace(loose, min_iterations_cold=150)
     assert fit_latent(dec, pts, sdf, loose, mean_latent=mean).iterations == 20, \
         "the loose tolerance should stop a plain cold fit at its second window"
     cold = fit_latent(dec, pts, sdf, held, mean_latent=mean)
