@@ -874,6 +874,8 @@ def touch_case(point, normal) -> Case:
 @given(case=touch_requests())
 # regression: |normal| overflows to inf, passes the node's check, then touch() raised
 @example(case=touch_case((0.4, 0.0, 0.1), (0.0, 0.0, 1e300)))
+# regression: a finite 1e300 m target reached the IK, whose pose error overflowed (warned)
+@example(case=touch_case((0.4, 0.0, 1e300), (1e300, 0.0, 1.0)))
 def test_sim_touch_service_answers_or_counts_each_request(sim, case):
     node = sim
     before, skipped = rejections(node), node.health.counts["skipped"]

@@ -4,6 +4,7 @@ reachability and determinism."""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import igl
 import numpy as np
@@ -177,6 +178,12 @@ def test_unreachable_and_below_table_targets_are_skipped(armed_cube):
     assert not r.ok and "unreachable" in r.skip_reason, r.skip_reason
     r = sampler.touch(target_point=[0.4, 0.0, 0.0], target_normal=[0, 0, -1])
     assert not r.ok and "below the support plane" in r.skip_reason, r.skip_reason
+    # a finite but absurd target is refused before the IK's arithmetic on it overflows
+    # (numpy's "overflow encountered in dot" at 1e300 m, found by the node fuzz test)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(ValueError, match="beyond 1000 m"):
+            sampler.touch(target_point=[0.4, 0.0, 1e300], target_normal=[1e300, 0, 1])
 
 
 def test_patch_rays_see_only_the_object(armed_cube):

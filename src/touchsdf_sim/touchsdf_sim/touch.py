@@ -36,6 +36,11 @@ STRATEGIES = ("random", "active")
 ROLL_MODES = ("random", "fixed")
 
 
+# No scene reaches this far (world metres); a target beyond it is refused before the pose and
+# IK arithmetic on it overflows (a finite 1e300 m point did).
+TARGET_LIMIT_M = 1000.0
+
+
 @dataclass(frozen=True)
 class TouchConfig:
     """Parameters of the touch procedure (metres, radians)."""
@@ -249,6 +254,9 @@ class TouchSampler:
             norm = np.linalg.norm(normal) if largest > 1e-9 else 0.0
             if not (np.all(np.isfinite(point)) and np.isfinite(norm) and norm > 1e-9):
                 raise ValueError("target point/normal must be finite and the normal non-zero")
+            if np.abs(point).max() > TARGET_LIMIT_M:
+                raise ValueError(f"target point {point.tolist()} lies beyond "
+                                 f"{TARGET_LIMIT_M:g} m of the world origin (metres expected)")
             normal = normal / norm
             roll = self._roll(rng) if roll_rad is None else float(roll_rad)
             if cfg.sampling == "accessible":
