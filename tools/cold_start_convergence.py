@@ -42,27 +42,17 @@ def main(argv: list[str] | None = None) -> int:
     from touchsdf_recon.metrics import mesh_metrics
 
     from touchsdf_bringup import reconstruct_object
-    from touchsdf_recon import reconstructor
 
     try:
         truth = load_object(args.object)
     except (ValueError, FileNotFoundError, KeyError) as err:
         print(f"cold_start_convergence: {err}", file=sys.stderr)
         return 2
-    made: list[reconstructor.Reconstructor] = []
-    init = reconstructor.Reconstructor.__init__
-
-    def recording_init(self, *a, **k) -> None:  # keep the run's Reconstructor to refit on
-        init(self, *a, **k)
-        made.append(self)
-
-    reconstructor.Reconstructor.__init__ = recording_init
-    try:
-        reconstruct_object.run(args.object, args.touches, args.seed, strategy=args.strategy,
-                               fit_every_touch=True, checkpoints=(args.touches,),
-                               final_resolution=128, progress=False)
-    finally:
-        reconstructor.Reconstructor.__init__ = init
+    made: list = []  # the run's Reconstructor, as it stands after the last fit
+    reconstruct_object.run(args.object, args.touches, args.seed, strategy=args.strategy,
+                           fit_every_touch=True, checkpoints=(args.touches,),
+                           final_resolution=128, progress=False,
+                           on_checkpoint=lambda recon, _entry: made.append(recon))
     recon = made[-1]
     points, sdf, bound = recon.all_samples()
 

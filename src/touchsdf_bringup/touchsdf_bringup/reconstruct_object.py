@@ -25,14 +25,19 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from touchsdf_common.cli import interruptible
 from touchsdf_common.files import atomic_write_text
 from touchsdf_sim.object_args import add_object_options, object_spec, parse_size
 from touchsdf_sim.placement_prior import PlacementError, placement_error_of, told_placement
+
+if TYPE_CHECKING:
+    from touchsdf_recon.reconstructor import Reconstructor
 
 DEFAULT_CHECKPOINTS = (1, 5, 10, 20, 40)
 
@@ -79,7 +84,8 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         placement_error: PlacementError | None = None,
         estimate_tilt: bool | None = None, strategy: str = "random",
         fit_every_touch: bool = False, image_noise_m: float = 0.0,
-        segment_contact: bool = True) -> RunResult:
+        segment_contact: bool = True,
+        on_checkpoint: Callable[[Reconstructor, dict], None] | None = None) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count.
 
     ``object_rotation`` (axis, degrees) turns the simulated object and the ground truth the same
@@ -93,7 +99,9 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     ``fit_every_touch`` fits after every touch with ``random`` too, as the live graph does,
     so that the two strategies differ only in where they touch. ``image_noise_m``: per-pixel
     noise std of the simulated sensor (metres); ``segment_contact``: perception cuts each map to
-    its contact region first (contact_segmentation).
+    its contact region first (contact_segmentation). ``on_checkpoint(recon, entry)`` is called
+    after each checkpoint's fit and metrics (tools that study the fit: the Reconstructor as it
+    stands, the curve entry with the truth in ``entry["truth"]``, not kept).
     """
     from touchsdf_objects.objects import load_object, rotate_object
     from touchsdf_perception.contact_segmentation import SegmentationConfig
@@ -215,6 +223,11 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                          **placement_metrics()}
                 if baselines:
                     entry.update(baseline_metrics(recon, truth, seed))
+                choice = recon.last_selection
+                if choice is not None:  # a hold-out choice among this fit's starts
+                    entry.update(start_chosen=choice.chosen, start_by_loss=choice.by_loss)
+                if on_checkpoint is not None:
+                    on_checkpoint(recon, {**entry, "truth": truth})
                 result.curve.append(entry)
                 result.mesh_normalised = (vertices, mesh.faces)
                 result.metrics = m

@@ -43,6 +43,12 @@ cold_restarts: true        # when the touch count has doubled since the last col
                            # from the mean code and keep the lower loss (a warm chain can stay in
                            # a shape mode the touches have left behind); known placement only.
                            # recon_node publishes the warm fit first, the restart after it if it wins
+start_selection:           # which of a cold start's fits wins (start_selection.py)
+  mode: loss               # loss: the lowest fit loss; holdout: each fit refitted without one
+                           # fold of touches and scored on it, the lowest mean held-out loss
+  folds: 5                 # holdout: touches dealt round-robin into this many folds
+  iterations: 100          # holdout: warm-recipe refit per candidate and fold
+  min_touches: 4           # holdout: fewer touches are chosen by fit loss
 
 placement:                 # where the object is (docs/architecture.md, "Placement from touch")
   mode: known              # known: ObjectInfo's pose and scale are the truth (simulation);

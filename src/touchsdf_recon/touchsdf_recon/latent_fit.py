@@ -187,16 +187,27 @@ def _final_losses(decoder, latents: list[torch.Tensor], p_all, s_all, b_all, con
         keep = torch.randint(0, len(p_all), (config.full_pass_points,), generator=gen)
         p_all, s_all = p_all[keep], s_all[keep]
         b_all = None if b_all is None else b_all[keep]
-    finals = []
-    with torch.no_grad(), decoder_autocast(config.bf16):
-        for z in latents:
-            pred = torch.cat([decoder(c, z) for c in p_all.split(16384)])
-            finals.append(float(_fit_loss(pred, s_all, b_all, config.clamp)
-                                + latent_regulariser(z, config.reg_weight)))
+    data = data_losses(decoder, latents, p_all, s_all, b_all, config)
+    with torch.no_grad():
+        finals = [d + float(latent_regulariser(z, config.reg_weight))
+                  for d, z in zip(data, latents, strict=True)]
     for final in finals:
         if not math.isfinite(final):
             raise ValueError("latent fit diverged (non-finite loss)")
     return finals
+
+
+def data_losses(decoder, latents: list[torch.Tensor], points: torch.Tensor, sdf: torch.Tensor,
+                bound: torch.Tensor | None, config: FitConfig) -> list[float]:
+    """Each code's clamped L1 on all the given samples (lower bounds one-sided), without the
+    regulariser: the fit's data term, also what scores a code on touches it was not fitted to
+    (start_selection.py)."""
+    losses = []
+    with torch.no_grad(), decoder_autocast(config.bf16):
+        for z in latents:
+            pred = torch.cat([decoder(c, z) for c in points.split(16384)])
+            losses.append(float(_fit_loss(pred, sdf, bound, config.clamp)))
+    return losses
 
 
 def _fit_loss(pred: torch.Tensor, target: torch.Tensor, bound: torch.Tensor | None,

@@ -16,6 +16,7 @@ from touchsdf_recon.latent_fit import FitConfig
 from touchsdf_recon.meshing import MeshingConfig
 from touchsdf_recon.placement import PlacementConfig
 from touchsdf_recon.sensor_free_space import SensorFreeSpace
+from touchsdf_recon.start_selection import StartSelection
 
 MODEL_NAME = "deepsdf_cpu"
 
@@ -82,6 +83,8 @@ class ReconConfig:
     # has doubled since the last cold start (1, 2, 4, 8, ...), a fit from the mean code runs
     # beside the warm one and the lower loss wins. Known placement only; shipped on.
     cold_restarts: bool = True
+    # how the fits of a cold start are compared: fit loss, or touches held out
+    start_selection: StartSelection = field(default_factory=StartSelection)
     # known: the told placement (ObjectInfo) is the truth; estimate: fitted with the shape
     placement: PlacementConfig = field(default_factory=PlacementConfig)
     # where to touch next (issue #14): candidate touches scored by the shape's uncertainty
@@ -105,6 +108,7 @@ class ReconConfig:
             "support": (SupportPrior, data.pop("support", {})),
             "sensor_free_space": (SensorFreeSpace, data.pop("sensor_free_space", {})),
             "placement": (PlacementConfig, data.pop("placement", {})),
+            "start_selection": (StartSelection, data.pop("start_selection", {})),
             "active_touch": (ActiveTouchConfig, data.pop("active_touch", {})),
             "live_meshing": (MeshingConfig, data.pop("live_meshing", {})),
             "final_meshing": (MeshingConfig, data.pop("final_meshing", {})),

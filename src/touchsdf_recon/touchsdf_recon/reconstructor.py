@@ -61,6 +61,7 @@ from touchsdf_recon.recon_config import (  # noqa: F401 - re-exported: the core'
     package_path,
 )
 from touchsdf_recon.sensor_free_space import sensor_free_samples
+from touchsdf_recon.start_selection import holdout_scores
 
 if TYPE_CHECKING:
     from touchsdf_recon.touch_suggestions import TouchSuggestion
@@ -75,6 +76,22 @@ class Patch:
     # points and (F,) lower bounds of the object's SDF there; none without a sensor pose
     free_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     free_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+@dataclass
+class Selection:
+    """A hold-out choice among a cold start's fits (start_selection.py), for logs and tools."""
+
+    losses: list[float]  # each candidate's fit loss, in start order
+    holdout: list[float]  # its mean held-out touch loss
+    chosen: int
+    time_s: float
+    latents: list[torch.Tensor] = field(default_factory=list)  # each candidate's fitted code
+
+    @property
+    def by_loss(self) -> int:
+        """The candidate the fit loss would have kept."""
+        return int(np.argmin(self.losses))
 
 
 @dataclass
@@ -122,6 +139,7 @@ class Reconstructor:
         self._code_axes: np.ndarray | None = None  # code_axes(), on first use
         self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
+        self.last_selection: Selection | None = None  # the last fit's hold-out choice, if any
         self._pending: list[Start] = []  # starts fit_first left for fit_pending
         self._pending_samples: tuple = ()  # and the samples fit_first fitted (same for both)
         # set by request_stop(): the running fit raises FitCancelledError at its next iteration
@@ -310,17 +328,28 @@ class Reconstructor:
     def all_samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """What a fit fits: (points, target SDFs, lower-bound mask or None), told frame: the
         patches with their offsets, then the support prior's free space and the sensors'."""
+        return self.samples_with_touches()[:3]
+
+    def samples_with_touches(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None,
+                                            np.ndarray]:
+        """all_samples() and each sample's touch id (-1: the support prior's free space), the
+        folds of hold-out start selection."""
         points, sdf = self.fit_samples()
+        patches = list(self.patches.values())
+        ids = np.concatenate([np.full(len(p.points), p.touch_id) for p in patches])
+        surface = np.concatenate([p.sdf == 0 for p in patches])  # offsets: as fit_samples
+        touches = [ids, *([ids[surface]] * len(self.config.patches.offsets))]
         on_table = self.estimating and self.config.placement.on_table
         free_p, free_d = self.support_samples(table=True if on_table else None)
-        patches = self.patches.values()
+        touches += [np.full(len(free_p), -1), *(np.full(len(p.free_points), p.touch_id)
+                                                 for p in patches)]
         free_p = np.concatenate([free_p, *(p.free_points for p in patches)]).astype(np.float32)
         free_d = np.concatenate([free_d, *(p.free_bounds for p in patches)]).astype(np.float32)
         bound = None  # lower-bound samples only when there are some
         if len(free_p):
             bound = np.concatenate([np.zeros(len(points), bool), np.ones(len(free_p), bool)])
             points, sdf = np.concatenate([points, free_p]), np.concatenate([sdf, free_d])
-        return points, sdf, bound
+        return points, sdf, bound, np.concatenate(touches)
 
     # ------------------------------------------------------------------------------ fitting
     def fit(self, warm_start: bool = True) -> Fit:
@@ -337,7 +366,8 @@ class Reconstructor:
             # several: one batched fit, each start with its own recipe and schedule
             fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
                                lower_bound=bound, should_stop=self.stop_requested.is_set)
-            return self._keep(min(fits, key=lambda f: f.loss), len(points))  # ties: warm first
+            chosen = self._choose(fits, points, sdf, bound)
+            return self._keep(self._timed(fits[chosen]), len(points))
 
     def fit_first(self, warm_start: bool = True) -> Fit:
         """The first start of fit() alone (the warm one, else the mean code), leaving the others
@@ -357,6 +387,7 @@ class Reconstructor:
         if not self.patches:
             raise ValueError("no touches to fit")
         self._pending, self._pending_samples = [], ()
+        self.last_selection = None  # set again if this fit's choice goes by hold-out
         return self.all_samples()
 
     def _starts(self, points: np.ndarray, sdf: np.ndarray, warm_start: bool) -> list[Start]:
@@ -398,10 +429,34 @@ class Reconstructor:
             points, sdf, bound = samples
             fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
                                lower_bound=bound, should_stop=self.stop_requested.is_set)
-            best = min(fits, key=lambda f: f.loss)  # ties: the earlier start
-            if not best.loss < self.last_fit.result.loss:
+            chosen = self._choose([self.last_fit.result, *fits], points, sdf, bound)
+            if chosen == 0:  # the first start's fit stands
                 return None
-            return self._keep(best, len(points))
+            return self._keep(self._timed(fits[chosen - 1]), len(points))
+
+    def _timed(self, result: FitResult) -> FitResult:
+        """The chosen fit, its time_s including the hold-out choice's (when one ran)."""
+        if self.last_selection is None:
+            return result
+        return dataclasses.replace(result, time_s=result.time_s + self.last_selection.time_s)
+
+    def _choose(self, fits: list[FitResult], points: np.ndarray, sdf: np.ndarray,
+                bound: np.ndarray | None) -> int:
+        """Index of the fit to keep among a cold start's (start_selection): the lowest loss
+        (ties: the earlier start), or the lowest held-out touch loss. Records the scores."""
+        losses = [f.loss for f in fits]
+        selection = self.config.start_selection
+        if not selection.applies(len(self.patches), len(fits)):
+            return int(np.argmin(losses))
+        t0 = time.perf_counter()
+        touches = self.samples_with_touches()[3]
+        scores = holdout_scores(self.decoder, [f.latent for f in fits], points, sdf, bound,
+                                touches, selection, self.fit_config,
+                                should_stop=self.stop_requested.is_set)
+        chosen = int(np.argmin(scores))
+        self.last_selection = Selection(losses, scores.tolist(), chosen,
+                                        time.perf_counter() - t0, [f.latent for f in fits])
+        return chosen
 
     def _keep(self, result: FitResult, num_samples: int) -> Fit:
         self.latent = result.latent
