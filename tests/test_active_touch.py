@@ -17,6 +17,7 @@ import torch
 from touchsdf_recon.active_touch import (
     ActiveTouchConfig,
     code_posterior,
+    committee_information,
     free_space_proposals,
     patch_discs,
     posterior_covariance,
@@ -168,10 +169,31 @@ def test_spread_out_keeps_suggestions_apart() -> None:
     np.testing.assert_array_equal(spread_out(points, 2, 0.01), [0, 2])
 
 
+def test_the_committee_points_where_its_members_disagree_with_the_fit() -> None:
+    """A member whose surface bulges 0.05 out at +x (and agrees elsewhere): the candidate at +x
+    carries (0.05 / noise)^2 / 2 nats, the one at +y almost nothing; a member 1.0 off is
+    counted at the clamp; no member, no bonus."""
+    decoder, noise, clamp = BumpySphere(), 0.01, 0.1
+    member = torch.zeros(len(DIRECTIONS))
+    member[0] = 0.05  # bulge towards +x
+    points = 0.5 * DIRECTIONS[[0, 2, 4]]  # +x, +y, +z on the current fit's sphere (code 0)
+    info = committee_information(decoder, [member], points, np.zeros(3), noise, clamp)
+    assert info[0] == pytest.approx(0.5 * (0.05 / noise) ** 2, rel=0.05), f"+x: {info[0]:.2f}"
+    assert info[1] < 0.05 * info[0] and info[2] < 0.05 * info[0], f"elsewhere: {info[1:]}"
+    far = torch.zeros(len(DIRECTIONS))
+    far[0] = 1.0
+    both = committee_information(decoder, [member, far], points[:1], np.zeros(1), noise, clamp)
+    assert both[0] == pytest.approx((info[0] + 0.5 * (clamp / noise) ** 2) / 2, rel=0.05), (
+        "the mean over members, the far one at the clamp")
+    assert not committee_information(decoder, [], points, np.zeros(3), noise, clamp).any()
+
+
 def test_config_refuses_nonsense() -> None:
     for bad in ({"candidates": 0}, {"patch_points": 1}, {"noise_std_m": 0.0},
                 {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0},
-                {"free_space_candidates": -1}, {"free_space_z": 0.0}):
+                {"free_space_candidates": -1}, {"free_space_z": 0.0},
+                {"committee_weight": -1.0}, {"committee_loss_ratio": 0.5},
+                {"committee_points": 0}):
         with pytest.raises(ValueError):
             ActiveTouchConfig(**bad)
 
@@ -309,3 +331,33 @@ def test_only_presses_that_fit_the_predicted_shape_are_approachable() -> None:
     z = torch.zeros(1)
     assert approachable(Shell(), z, outer, dirs, config, scale_m=0.2).all()
     assert not approachable(Shell(), z, inner, -dirs, config, scale_m=0.2).any()
+
+
+def test_the_committee_is_the_other_fits_that_still_explain_the_touches() -> None:
+    """After a multi-start fit the Reconstructor keeps the starts it did not choose; the active
+    decision uses those whose loss on the current samples is within committee_loss_ratio of
+    the fit's, and not a code that explains nothing."""
+    from test_cold_restarts import SHORT_FIT, _patches
+    from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
+    from touchsdf_recon.touch_suggestions import committee_members
+
+    config = dataclasses.replace(ReconConfig.from_yaml(), fit_overrides=SHORT_FIT)
+    recon = Reconstructor(config)
+    recon.set_object(np.eye(4), 1.0)
+    for i, (points, normals) in enumerate(_patches("mug:1003", 3)):
+        recon.add_patch(i, points, normals)
+    recon.fit()  # the first fit: the mean code and 3 training codes, one kept
+    assert len(recon.committee) == 3, "the 3 starts not chosen"
+    assert all(not torch.equal(z, recon.latent) for z in recon.committee)
+    rng = np.random.default_rng(0)
+    kept = committee_members(recon, rng)
+    assert all(any(z is m for m in recon.committee) for z in kept)
+    everyone = dataclasses.replace(config, active_touch=dataclasses.replace(
+        config.active_touch, committee_loss_ratio=1e9))
+    recon.config = everyone
+    assert len(committee_members(recon, rng)) == 3, "no limit: every member"
+    recon.config = config
+    recon.committee = [torch.full_like(recon.mean_latent, 0.5)]  # explains no touch
+    assert committee_members(recon, rng) == [], "a code far off the touches is left out"
+    recon.reset()
+    assert recon.committee == []

@@ -122,6 +122,13 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   free_space_candidates: 0 # also this many candidates in free space where the surface may be
   free_space_z: 2.0        # (its SDF within 2 posterior stds of zero: a handle not found yet);
                            # the press aims there and goes on to the predicted surface (0: off)
+  committee_weight: 0.0    # the cold start's other fits as a committee: a candidate where their
+                           # surfaces lie far from the current one tells the basins apart; its
+                           # log-likelihood ratio (nats, mean over members) x this joins the score
+                           # (0: off; results.md "Active touch", a committee of the other fits)
+  committee_loss_ratio: 2.0  # members with a loss on the current samples above this x the
+                           # current fit's are left out
+  committee_points: 4096   # samples that score those losses (forward passes only)
   seed: 0
 
 latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",

@@ -69,6 +69,14 @@ class ActiveTouchConfig:
     # surface behind it if nothing is there.
     free_space_candidates: int = 0
     free_space_z: float = 2.0
+    # The cold start's other fits as a committee (committee_information): a candidate where
+    # their surfaces lie far from the current one tells the basins apart, which the local
+    # posterior above cannot see (it knows one basin). Its expected log-likelihood ratio (nats)
+    # is added to the information times committee_weight (0: off); members whose loss on the
+    # current samples exceeds committee_loss_ratio x the current fit's are left out.
+    committee_weight: float = 0.0
+    committee_loss_ratio: float = 2.0
+    committee_points: int = 4096  # fit samples that score the members' losses (forward only)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -89,6 +97,10 @@ class ActiveTouchConfig:
         if self.free_space_candidates < 0 or not self.free_space_z > 0:
             raise ValueError("active_touch.free_space_candidates must be >= 0 and "
                              "free_space_z > 0")
+        if (self.committee_weight < 0 or not self.committee_loss_ratio >= 1
+                or self.committee_points < 1):
+            raise ValueError("active_touch.committee_weight must be >= 0, committee_loss_ratio "
+                             ">= 1 and committee_points >= 1")
         if self.projection_steps < 0 or self.min_separation_m < 0:
             raise ValueError("active_touch.projection_steps and min_separation_m "
                              "must be >= 0")
@@ -207,17 +219,35 @@ def code_posterior(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: t
     return posterior_covariance(prior_prec, J_data, config.noise_std_m / scale_m)
 
 
+def committee_information(decoder: torch.nn.Module, members: list[torch.Tensor],
+                          points: np.ndarray, levels: np.ndarray, noise_std: float,
+                          clamp: float) -> np.ndarray:
+    """(C,) mean over the committee's codes of the expected log-likelihood ratio (nats) of one
+    surface observation at each candidate, current fit against member: (d / noise)^2 / 2 with
+    d the member's SDF there less the current fit's level (clamped: beyond the clamp the
+    decoder says only 'far'). Zero without members."""
+    if not members or not len(points):
+        return np.zeros(len(points))
+    x = torch.as_tensor(np.asarray(points, np.float32))
+    with torch.no_grad():
+        sdf = torch.stack([decoder(x, z.detach().float()) for z in members]).double().numpy()
+    d = np.clip(sdf, -clamp, clamp) - np.clip(np.asarray(levels, np.float64), -clamp, clamp)
+    return (0.5 * (d / noise_std) ** 2).mean(axis=0)
+
+
 def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: torch.Tensor,
                  data_points: np.ndarray, points: np.ndarray, normals: np.ndarray,
                  config: ActiveTouchConfig, scale_m: float, levels: np.ndarray | None = None,
-                 sigma: torch.Tensor | None = None) -> TouchCandidates:
+                 sigma: torch.Tensor | None = None, bonus: np.ndarray | None = None
+                 ) -> TouchCandidates:
     """Score candidate points by the expected information of touching there.
 
     ``data_points`` (N, 3): surface samples already observed (the fit's); ``points``/``normals``:
     the candidates, already filtered for reachability; ``scale_m``: metres per normalised unit
     (for the ``_m`` settings); ``levels``: the predicted SDF at each candidate (None: all on the
     surface; free-space candidates lie in front of it); ``sigma``: the code posterior if
-    already computed (code_posterior). A candidate where the predicted level set curves away
+    already computed (code_posterior). ``bonus`` (C,): nats added to each candidate's score (the
+    committee's, committee_information). A candidate where the predicted level set curves away
     from the tangent disc of the patch by more than ``max_patch_deviation_m`` is dropped: a rim
     or an edge gives a grazing contact, not a patch. Returns the rest best first."""
     noise = config.noise_std_m / scale_m
@@ -241,6 +271,8 @@ def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: tor
     gram = G @ sigma @ G.transpose(1, 2) / noise**2
     eye = torch.eye(m, dtype=torch.float64)
     scores = 0.5 * torch.linalg.slogdet(eye + gram)[1].numpy()
+    if bonus is not None:
+        scores = scores + np.asarray(bonus, np.float64)[flat]
     order = np.argsort(-scores, kind="stable")
     return TouchCandidates(points[order], normals[order], scores[order],
                            np.sqrt(variance[order]), levels[order])

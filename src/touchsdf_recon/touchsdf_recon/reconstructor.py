@@ -140,6 +140,9 @@ class Reconstructor:
         self.sensor = TacTipGeometry.from_yaml(self.config.sensor_config or None)
         self.cold_at = 0  # touch count of the last fit from the mean code (cold_restarts)
         self.last_selection: Selection | None = None  # the last fit's hold-out choice, if any
+        # the other fits of the last multi-start fit (not the one kept): active touch's
+        # committee (active_touch.committee_information)
+        self.committee: list[torch.Tensor] = []
         self._pending: list[Start] = []  # starts fit_first left for fit_pending
         self._pending_samples: tuple = ()  # and the samples fit_first fitted (same for both)
         # set by request_stop(): the running fit raises FitCancelledError at its next iteration
@@ -179,6 +182,7 @@ class Reconstructor:
     def reset(self) -> None:
         self.patches.clear()
         self.latent, self.last_fit, self.cold_at = None, None, 0
+        self.committee = []
         self._pending, self._pending_samples = [], ()
         self.hypotheses, self.searched_at, self.last_placement_fit = [], 0, None
 
@@ -367,6 +371,7 @@ class Reconstructor:
             fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
                                lower_bound=bound, should_stop=self.stop_requested.is_set)
             chosen = self._choose(fits, points, sdf, bound)
+            self.committee = [f.latent for i, f in enumerate(fits) if i != chosen]
             return self._keep(self._timed(fits[chosen]), len(points))
 
     def fit_first(self, warm_start: bool = True) -> Fit:
@@ -429,7 +434,9 @@ class Reconstructor:
             points, sdf, bound = samples
             fits = fit_latents(self.decoder, points, sdf, starts, self.fit_config,
                                lower_bound=bound, should_stop=self.stop_requested.is_set)
-            chosen = self._choose([self.last_fit.result, *fits], points, sdf, bound)
+            everyone = [self.last_fit.result, *fits]
+            chosen = self._choose(everyone, points, sdf, bound)
+            self.committee = [f.latent for i, f in enumerate(everyone) if i != chosen]
             if chosen == 0:  # the first start's fit stands
                 return None
             return self._keep(self._timed(fits[chosen - 1]), len(points))

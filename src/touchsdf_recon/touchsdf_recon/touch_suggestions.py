@@ -12,17 +12,20 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+import torch
 
 from touchsdf_recon.active_touch import (
     TouchCandidates,
     approachable,
     code_posterior,
+    committee_information,
     far_from,
     free_space_proposals,
     rank_touches,
     spread_out,
     surface_proposals,
 )
+from touchsdf_recon.latent_fit import data_losses
 from touchsdf_recon.meshing import transform_vertices
 
 if TYPE_CHECKING:
@@ -39,6 +42,25 @@ class TouchSuggestion:
     surface_std_m: np.ndarray  # (C,) std of the surface position along the normal
     num_touches: int  # touches of the fit they come from
     time_s: float  # what the decision took (uncertainty + scoring)
+
+
+def committee_members(recon: Reconstructor, rng: np.random.Generator) -> list[torch.Tensor]:
+    """The committee's codes (Reconstructor.committee) that still explain the touches: data
+    loss on up to committee_points of the current samples at most committee_loss_ratio x the
+    current fit's (known placement only: a placement hypothesis is not a code alone)."""
+    cfg = recon.config.active_touch
+    if recon.estimating or not recon.committee:
+        return []
+    points, sdf, bound = recon.all_samples()
+    pick = rng.choice(len(points), min(cfg.committee_points, len(points)), replace=False)
+    b = None if bound is None else torch.as_tensor(bound[pick])
+    if b is not None and not bool(b.any()):
+        b = None
+    losses = data_losses(recon.decoder, [recon.latent, *recon.committee],
+                         torch.as_tensor(points[pick]), torch.as_tensor(sdf[pick]), b,
+                         recon.fit_config)
+    return [z for z, loss in zip(recon.committee, losses[1:], strict=True)
+            if loss <= cfg.committee_loss_ratio * losses[0]]
 
 
 def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
@@ -91,9 +113,15 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         points = np.concatenate([points, free[keep]])
         normals = np.concatenate([normals, free_normals[keep]])
         levels = np.concatenate([levels, free_levels[keep]])
+    bonus = None
+    if cfg.committee_weight > 0:
+        members = committee_members(recon, rng)
+        bonus = cfg.committee_weight * committee_information(
+            recon.decoder, members, points, levels, cfg.noise_std_m / scale,
+            recon.fit_config.clamp)
     ranked: TouchCandidates = rank_touches(
         recon.decoder, recon.latent, recon.prior_precision(), observed, points, normals, cfg,
-        scale, levels=levels, sigma=sigma)
+        scale, levels=levels, sigma=sigma, bonus=bonus)
     top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
                      cfg.suggestion_spacing_m)
     # a free-space target's press must reach the predicted surface behind it (3 std: the sim's
