@@ -269,7 +269,24 @@ def _next_row(stem: str, label: str) -> Figure:
                Csv(stem, "chamfer_distance_30k"))
 
 
+def _curve_row(stem: str, label: str, touches: tuple[int, ...] = (1, 5, 10, 20, 40)) -> Figure:
+    """A table row of mean F@1% / CD30k at each touch count (results.md's fit-start studies)."""
+    return fig(RM, label + " |" + " {} / {} |" * len(touches),
+               *(src for t in touches for src in (Csv(stem, "fscore_1pct", t),
+                                                   Csv(stem, "chamfer_distance_30k", t))))
+
+
 FIGURES: tuple[Figure, ...] = (
+    # results.md: cold starts held 300 iterations, and chosen by held-out touches
+    _curve_row(REAL, "| real test (10), warm chain, shipped"),
+    _curve_row("real_test_cold_min300", "| real test (10), warm chain, cold >= 300"),
+    _curve_row("unseen12_cold_min300", "| unseen procedural (12), warm chain, cold >= 300"),
+    _curve_row(REAL, "| real test (10), shipped: the lowest fit loss"),
+    _curve_row("real_test_start_holdout", "| real test (10), the lowest held-out loss"),
+    # results.md, active touch with the committee of the cold start's other fits
+    _curve_row("active_random_unseen", "| random", (5, 10, 20)),
+    _curve_row("active_active_unseen", "| active, shipped", (5, 10, 20)),
+    _curve_row("active_active_unseen_committee", "| active + committee", (5, 10, 20)),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

@@ -71,6 +71,15 @@ keep runs/eval_real_test_cold300/results.csv docs/results/real_test_cold_min300.
 timed unseen12_cold_min300 evaluate --instances 1000-1001 --touches $TOUCHES --workers 2 \
   --recon-config $COLD_MIN300 --output runs/eval_unseen12_cold300
 keep runs/eval_unseen12_cold300/results.csv docs/results/unseen12_cold_min300.csv
+# Cold starts chosen by held-out touches (results.md "Choosing among the cold start's fits by
+# held-out touches"; not shipped), and what each candidate scored (tools/start_selection_study.py)
+HOLDOUT=src/touchsdf_recon/config/ablations/recon_start_holdout.yaml
+timed real_test_start_holdout evaluate --instances none --real test --touches $TOUCHES \
+  --workers 2 --recon-config $HOLDOUT --output runs/holdout/real_test
+keep runs/holdout/real_test/results.csv docs/results/real_test_start_holdout.csv
+timed start_selection_study_real_test python tools/start_selection_study.py --real test \
+  --output runs/holdout/study_real
+keep runs/holdout/study_real/candidates.csv docs/results/start_selection_study_real_test.csv
 # What the prior can express: its latent fit to each object's dense SDF samples (no touches).
 timed prior_ceiling_real_test python tools/prior_ceiling.py --real test \
   --output runs/prior_ceiling/real_test
@@ -191,6 +200,12 @@ active_ablation 4cm  # 4 cm (not shipped)
 timed active_cold_min300_real_test evaluate --instances none --real test --strategy active \
   $ACTIVE --recon-config $COLD_MIN300 --output runs/active_real_cold300
 keep runs/active_real_cold300/results.csv docs/results/active_active_real_test_cold_min300.csv
+# Active touch with the committee of the cold start's other fits (unseen objects only; not
+# shipped: results.md, "Active touch", "A committee of the cold start's other fits")
+timed active_committee_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
+  --recon-config src/touchsdf_recon/config/ablations/recon_active_committee.yaml \
+  --output runs/active/active_committee_unseen
+keep runs/active/active_committee_unseen/results.csv docs/results/active_active_unseen_committee.csv
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
