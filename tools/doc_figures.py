@@ -287,6 +287,12 @@ FIGURES: tuple[Figure, ...] = (
     _curve_row("active_random_unseen", "| random", (5, 10, 20)),
     _curve_row("active_active_unseen", "| active, shipped", (5, 10, 20)),
     _curve_row("active_active_unseen_committee", "| active + committee", (5, 10, 20)),
+    _curve_row("active_active_unseen_committee_0.02", "| unseen (12), active + committee 0.02",
+               (5, 10, 20)),
+    _curve_row("active_random_real_test", "| real test (10), random", (5, 10, 20)),
+    _curve_row("active_active_real_test", "| real test (10), active, shipped", (5, 10, 20)),
+    _curve_row("active_active_real_test_committee_0.02",
+               "| real test (10), active + committee 0.02", (5, 10, 20)),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

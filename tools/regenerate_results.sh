@@ -206,6 +206,7 @@ timed active_committee_unseen evaluate --instances 1000-1001 --strategy active $
   --recon-config src/touchsdf_recon/config/ablations/recon_active_committee.yaml \
   --output runs/active/active_committee_unseen
 keep runs/active/active_committee_unseen/results.csv docs/results/active_active_unseen_committee.csv
+active_ablation committee_0.02  # the committee's term as a tie-break (weight 0.02; not shipped)
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \

@@ -1,0 +1,5 @@
+# recon_active_committee.yaml with the committee's term as a tie-break: weight 0.02 (at most
+# 4 nats at the clamp, against 0.4-0.8 nats of information for the best candidates).
+#   evaluate ... --strategy active --recon-config src/touchsdf_recon/config/ablations/recon_active_committee_0.02.yaml
+active_touch:
+  committee_weight: 0.02
