@@ -10,6 +10,9 @@ refitted briefly (the warm recipe, ``iterations``) from its own code on all fold
 scored on that one (the data term alone); the lowest mean held-out loss wins. The refit starts
 from a code that saw the held-out fold, so the score is optimistic for every candidate alike;
 a short refit is what lets a candidate that only fits by bending to each patch show it.
+Measured on the real test split (session 25): worse than the loss on the means, at 5x the cost
+of a cold start, and even the best candidate of each choice adds little (results.md, "Choosing
+among the cold start's fits by held-out touches"); so ``mode: loss`` is shipped.
 """
 
 from __future__ import annotations
