@@ -197,11 +197,16 @@ def _final_losses(decoder, latents: list[torch.Tensor], p_all, s_all, b_all, con
     return finals
 
 
-def data_losses(decoder, latents: list[torch.Tensor], points: torch.Tensor, sdf: torch.Tensor,
-                bound: torch.Tensor | None, config: FitConfig) -> list[float]:
-    """Each code's clamped L1 on all the given samples (lower bounds one-sided), without the
-    regulariser: the fit's data term, also what scores a code on touches it was not fitted to
-    (start_selection.py)."""
+def data_losses(decoder, latents: list[torch.Tensor], points: np.ndarray | torch.Tensor,
+                sdf: np.ndarray | torch.Tensor, bound: np.ndarray | torch.Tensor | None,
+                config: FitConfig) -> list[float]:
+    """Each code's clamped L1 on all the given samples (lower bounds one-sided; a mask with no
+    bound set is none), without the regulariser: the fit's data term, also what scores a code
+    on samples it was not fitted to (start_selection.py, touch_suggestions.committee_members)."""
+    points, sdf = torch.as_tensor(points), torch.as_tensor(sdf)
+    if bound is not None:
+        bound = torch.as_tensor(bound)
+        bound = bound if bool(bound.any()) else None
     losses = []
     with torch.no_grad(), decoder_autocast(config.bf16):
         for z in latents:

@@ -84,9 +84,6 @@ def holdout_scores(decoder: torch.nn.Module, latents: list[torch.Tensor], points
                            [Start(z, warm=True) for z in latents], refit,
                            lower_bound=None if bound is None else bound[fit_rows],
                            should_stop=should_stop)
-        held_bound = None if bound is None else torch.as_tensor(bound[held])
-        if held_bound is not None and not bool(held_bound.any()):
-            held_bound = None
-        scores += data_losses(decoder, [r.latent for r in fits], torch.as_tensor(points[held]),
-                              torch.as_tensor(sdf[held]), held_bound, config)
+        scores += data_losses(decoder, [r.latent for r in fits], points[held], sdf[held],
+                              None if bound is None else bound[held], config)
     return scores / k

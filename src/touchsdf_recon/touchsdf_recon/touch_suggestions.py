@@ -53,12 +53,8 @@ def committee_members(recon: Reconstructor, rng: np.random.Generator) -> list[to
         return []
     points, sdf, bound = recon.all_samples()
     pick = rng.choice(len(points), min(cfg.committee_points, len(points)), replace=False)
-    b = None if bound is None else torch.as_tensor(bound[pick])
-    if b is not None and not bool(b.any()):
-        b = None
-    losses = data_losses(recon.decoder, [recon.latent, *recon.committee],
-                         torch.as_tensor(points[pick]), torch.as_tensor(sdf[pick]), b,
-                         recon.fit_config)
+    losses = data_losses(recon.decoder, [recon.latent, *recon.committee], points[pick],
+                         sdf[pick], None if bound is None else bound[pick], recon.fit_config)
     return [z for z, loss in zip(recon.committee, losses[1:], strict=True)
             if loss <= cfg.committee_loss_ratio * losses[0]]
 
