@@ -420,6 +420,12 @@ def start_time(pid: int) -> str | None:
     return fields[19] if fields else None
 
 
+def cpu_seconds(pid: int) -> float:
+    """User plus system CPU time of pid so far (s); 0 when gone."""
+    fields = proc_stat(pid)
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK") if fields else 0.0
+
+
 def descendants(pid: int) -> dict[int, str]:
     """Every process below pid (any session or group), with its start time to spot pid reuse."""
     parents: dict[int, int] = {}

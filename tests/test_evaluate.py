@@ -163,7 +163,7 @@ def test_evaluate_takes_a_cnn_folder_and_image_noise_and_keeps_runs_apart(tmp_pa
 
 
 @pytest.mark.parametrize("group", [False, True], ids=["parent", "process_group"])
-def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_config, group):
+def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, group):
     """SIGTERM to evaluate alone, or to its whole process group (`timeout`, `kill -- -PGID`,
     `pkill -f evaluate`), ends the parent and its pool workers within seconds. The workers are
     forked from a parent whose SIGTERM handler raises KeyboardInterrupt; a worker that inherits
@@ -173,12 +173,15 @@ def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_con
     import signal
     import time
 
-    from ros_harness import descendants, survivors
+    from ros_harness import cpu_seconds, descendants, survivors
 
     out = tmp_path / "eval"
+    # The shipped (full-length) fits at four checkpoints: each run takes tens of seconds even
+    # on a fast machine, so no run can end in the few seconds between the workers' imports
+    # and the SIGTERM (with the short test fits one did, on a faster CI machine).
     argv = [tool("evaluate"), "--categories", "bottle", "jar", "mug", "bowl", "--instances",
-            "1000", "--touches", "80", "--mode", "analytic", "--workers", "2",
-            "--recon-config", str(fast_recon_config), "--output", str(out)]
+            "1000", "--touches", "20", "40", "60", "80", "--mode", "analytic", "--workers", "2",
+            "--output", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)  # its own process group
     workers: dict[int, str | None] = {}  # pid -> start time (ros_harness.descendants)
@@ -190,8 +193,12 @@ def test_sigterm_to_evaluate_also_ends_its_pool_workers(tmp_path, fast_recon_con
                 break
             time.sleep(0.5)
         assert len(workers) >= 2, f"evaluate did not start 2 workers (children {list(workers)})"
-        time.sleep(12.0)  # inside the jobs (imports done): simulating, fitting; each of the
-        # 4 runs (80 touches) takes minutes, so a worker that outlives a SIGTERM shows
+        # Inside the jobs (torch and pybullet imported: seconds of CPU each), not on a clock:
+        # a worker that outlives the SIGTERM then shows whatever the machine's speed.
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and min(cpu_seconds(p) for p in workers) < 6.0:
+            time.sleep(0.2)
+        assert not list(out.glob("runs/*.json")), "a run ended before the SIGTERM: no test"
         sent = time.monotonic()
         if group:
             os.killpg(proc.pid, signal.SIGTERM)
