@@ -160,6 +160,11 @@ def test_evaluate_takes_a_cnn_folder_and_image_noise_and_keeps_runs_apart(tmp_pa
     bad = subprocess.run(argv[:-2] + ["--image-noise-mm", "9", "--output", str(tmp_path / "x")],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "--image-noise-mm must be 0..5" in bad.stderr, bad.stderr
+    missing = subprocess.run(argv[:-2] + ["--touch-config", str(tmp_path / "none.yaml"),
+                                          "--output", str(tmp_path / "y")],
+                             capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and "none.yaml" in missing.stderr.splitlines()[-1], \
+        missing.stderr
 
 
 @pytest.mark.parametrize("group", [False, True], ids=["parent", "process_group"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import igl
 import numpy as np
@@ -15,6 +16,8 @@ from touchsdf_common.tactip import TacTipGeometry
 from touchsdf_sim.arm import pose_error
 from touchsdf_sim.scene import Scene, SceneConfig, placement_pose
 from touchsdf_sim.touch import TouchConfig, TouchSampler, sensor_frame
+
+ROOT = Path(__file__).resolve().parents[1]
 
 GEO = TacTipGeometry.from_yaml()
 R = GEO.skin_radius_m
@@ -233,6 +236,20 @@ def test_touch_config_validation(tmp_path):
     with cube_scene() as floating, pytest.raises(ValueError, match="arm"):
         TouchSampler(floating, ACCESSIBLE)
     assert TouchConfig.from_yaml().num_steps == 16  # (2 mm + 6 mm) / 0.5 mm
+
+
+def test_a_partial_touch_yaml_changes_only_what_it_names(tmp_path):
+    """--touch-config files (config/ablations/) name a few keys; the rest stay shipped."""
+    shipped = TouchConfig.from_yaml()
+    partial = tmp_path / "touch.yaml"
+    partial.write_text("touch:\n  active_random_every: 0\n  max_press_m: 0.004\n")
+    changed = TouchConfig.from_yaml(partial)
+    assert (changed.active_random_every, changed.max_press_m) == (0, 0.004), changed
+    assert dataclasses.replace(changed, active_random_every=shipped.active_random_every,
+                               max_press_m=shipped.max_press_m) == shipped, \
+        "keys the file does not name must keep the shipped touch.yaml's values"
+    ablation = ROOT / "src/touchsdf_sim/config/ablations/touch_active_no_random.yaml"
+    assert TouchConfig.from_yaml(ablation).active_random_every == 0
 
 
 def test_code_defaults_equal_the_shipped_yaml():

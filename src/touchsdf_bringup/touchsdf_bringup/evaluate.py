@@ -57,6 +57,7 @@ from touchsdf_bringup.evaluate_report import (  # noqa: F401 - re-exported: eval
 from touchsdf_bringup.reconstruct_object import (
     add_session_options,
     image_noise_m,
+    touch_config,
 )
 
 
@@ -93,6 +94,7 @@ def _one_run(job: dict) -> dict:
 
     torch.set_num_threads(job["threads"])
     from touchsdf_recon.reconstructor import ReconConfig
+    from touchsdf_sim.touch import TouchConfig
 
     from touchsdf_bringup.reconstruct_object import _jsonable, run
 
@@ -114,7 +116,9 @@ def _one_run(job: dict) -> dict:
                  fit_every_touch=job.get("fit_every_touch", False),
                  image_noise_m=job.get("image_noise_m", 0.0),
                  model_dir=job.get("cnn_dir") or None,
-                 segment_contact=job.get("segment_contact", True))
+                 segment_contact=job.get("segment_contact", True),
+                 touch_config=TouchConfig.from_yaml(job["touch_config"])
+                 if job.get("touch_config") else None)
     out = _jsonable({**result.metrics, "setup": job["setup"]})
     path = Path(job["out"])
     if job["gallery"]:
@@ -175,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
 
         placement_error = PlacementError.parse(args.placement_error).label()
         noise_m = image_noise_m(args)
+        touch_config(args)  # a bad --touch-config fails here, not in every worker
 
         instances = [] if args.instances == "none" else parse_instances(args.instances)
         specs = [f"{c}:{i}" for c in args.categories for i in instances]
@@ -202,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
                      estimate_tilt=args.estimate_tilt)
     if args.strategy != "random" or args.fit_every_touch:  # runs without it: random, checkpoints
         setup.update(strategy=args.strategy, fit_every_touch=args.fit_every_touch)
+    if args.touch_config:  # runs without it: the shipped touch.yaml
+        setup["touch_config"] = args.touch_config
     if args.cnn_dir:  # runs without it: the shipped CNN
         setup["cnn_dir"] = args.cnn_dir
     if noise_m or not args.segment_contact:  # runs without it: clean maps, segmented
@@ -233,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
                              "strategy": args.strategy,
                              "fit_every_touch": args.fit_every_touch,
                              "image_noise_m": noise_m,
-                             "segment_contact": args.segment_contact})
+                             "segment_contact": args.segment_contact,
+                             "touch_config": args.touch_config})
     from tqdm import tqdm
 
     started, failures = time.perf_counter(), []

@@ -84,7 +84,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         placement_error: PlacementError | None = None,
         estimate_tilt: bool | None = None, strategy: str = "random",
         fit_every_touch: bool = False, image_noise_m: float = 0.0,
-        segment_contact: bool = True,
+        segment_contact: bool = True, touch_config=None,
         on_checkpoint: Callable[[Reconstructor, dict], None] | None = None) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count.
 
@@ -99,9 +99,11 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
     ``fit_every_touch`` fits after every touch with ``random`` too, as the live graph does,
     so that the two strategies differ only in where they touch. ``image_noise_m``: per-pixel
     noise std of the simulated sensor (metres); ``segment_contact``: perception cuts each map to
-    its contact region first (contact_segmentation). ``on_checkpoint(recon, entry)`` is called
-    after each checkpoint's fit and metrics (tools that study the fit: the Reconstructor as it
-    stands, the curve entry with the truth in ``entry["truth"]``, not kept).
+    its contact region first (contact_segmentation). ``touch_config``: the simulated touch
+    procedure (touchsdf_sim TouchConfig; None: the shipped touch.yaml).
+    ``on_checkpoint(recon, entry)`` is called after each checkpoint's fit and metrics (tools
+    that study the fit: the Reconstructor as it stands, the curve entry with the truth in
+    ``entry["truth"]``, not kept).
     """
     from touchsdf_objects.objects import load_object, rotate_object
     from touchsdf_perception.contact_segmentation import SegmentationConfig
@@ -130,7 +132,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
             recon_config, model_dir=recon_config.model_dir.replace("{category}", truth.category))
     session = SimSession(object_spec, seed=seed, arm=arm, accessible_only=accessible_only,
                          object_rotation=object_rotation, scale=scale,
-                         image_noise_m=image_noise_m)
+                         image_noise_m=image_noise_m, touch_config=touch_config)
     predictor = PatchPredictor(mode, (model_dir or str(shipped_model_dir())) if mode == "cnn"
                                else None,
                                segmentation=SegmentationConfig(enabled=segment_contact))
@@ -299,6 +301,9 @@ def add_strategy_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fit-every-touch", action="store_true",
                         help="fit after every touch (as the live graph does) instead of only at "
                         "the reported touch counts; implied by --strategy active")
+    parser.add_argument("--touch-config", default=None, metavar="YAML",
+                        help="the simulated touch procedure: a touch.yaml whose `touch:` keys "
+                        "replace the shipped ones (e.g. active_random_every; default: shipped)")
 
 
 def add_sensor_options(parser: argparse.ArgumentParser) -> None:
@@ -317,6 +322,13 @@ def add_session_options(parser: argparse.ArgumentParser) -> None:
     add_strategy_options(parser)
     add_sensor_options(parser)
     add_object_options(parser)
+
+
+def touch_config(args: argparse.Namespace):
+    """--touch-config as a TouchConfig (None: the shipped one); errors name the file."""
+    from touchsdf_sim.touch import TouchConfig
+
+    return None if args.touch_config is None else TouchConfig.from_yaml(args.touch_config)
 
 
 def image_noise_m(args: argparse.Namespace) -> float:
@@ -399,6 +411,7 @@ def main(argv: list[str] | None = None) -> int:
         placement_error = PlacementError.parse(args.placement_error)
         spec = object_spec(args.object, args)
         size = parse_size(args.size)
+        touch = touch_config(args)
     except ValueError as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)
         return 2
@@ -415,7 +428,8 @@ def main(argv: list[str] | None = None) -> int:
                      object_rotation=rotation, scale=size, placement=args.placement,
                      placement_error=placement_error, estimate_tilt=args.estimate_tilt,
                      strategy=args.strategy, fit_every_touch=args.fit_every_touch,
-                     image_noise_m=noise_m, segment_contact=args.segment_contact)
+                     image_noise_m=noise_m, segment_contact=args.segment_contact,
+                     touch_config=touch)
         write_outputs(result, args.output)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"reconstruct_object: error: {err}", file=sys.stderr)

@@ -91,10 +91,14 @@ class TouchConfig:
 
     @staticmethod
     def from_yaml(path: str | os.PathLike | None = None) -> TouchConfig:
-        """Read the ``touch`` section of touch.yaml (None -> the shipped config)."""
-        path = shipped_config_path("touch.yaml", "touchsdf_sim") if path is None else path
-        return from_mapping(TouchConfig, load_yaml(path).get("touch", {}) or {},
-                            f"{path}: touch")
+        """Read the ``touch`` section of touch.yaml (None -> the shipped config). Keys a file
+        does not name keep the shipped values, so a partial file (config/ablations/) is the
+        shipped procedure plus what it changes."""
+        shipped = shipped_config_path("touch.yaml", "touchsdf_sim")
+        values = load_yaml(shipped).get("touch", {}) or {}
+        if path is not None:
+            values = {**values, **(load_yaml(path).get("touch", {}) or {})}
+        return from_mapping(TouchConfig, values, f"{path or shipped}: touch")
 
 
 @dataclass
