@@ -283,6 +283,9 @@ FIGURES: tuple[Figure, ...] = (
     _curve_row("unseen12_cold_min300", "| unseen procedural (12), warm chain, cold >= 300"),
     _curve_row(REAL, "| real test (10), shipped: the lowest fit loss"),
     _curve_row("real_test_start_holdout", "| real test (10), the lowest held-out loss"),
+    # results.md, the support prior with the shipped prior (session 26)
+    _curve_row(REAL, "| shipped, support off"),
+    _curve_row("real_test_support", "| support prior on"),
     # results.md, active touch with the committee of the cold start's other fits
     _curve_row("active_random_unseen", "| random", (5, 10, 20)),
     _curve_row("active_active_unseen", "| active, shipped", (5, 10, 20)),

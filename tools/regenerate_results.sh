@@ -61,6 +61,12 @@ timed real_test_thin_walls evaluate --instances none --real test --touches $TOUC
   --workers 2 --recon-config src/touchsdf_recon/config/ablations/recon_thin_walls.yaml \
   --output runs/eval_real_test_thin_walls
 keep runs/eval_real_test_thin_walls/results.csv docs/results/real_test_thin_walls.csv
+# The support prior (free space below the table and above the mirrored top; not shipped):
+# results.md, "Real objects", the support bullet.
+timed real_test_support evaluate --instances none --real test --touches $TOUCHES --workers 2 \
+  --recon-config src/touchsdf_recon/config/ablations/recon_support.yaml \
+  --output runs/eval_real_test_support
+keep runs/eval_real_test_support/results.csv docs/results/real_test_support.csv
 # Cold starts held for 300 iterations past the early stop (not shipped; results.md, "Cold starts
 # that stop too early"): the real test split and the 12 unseen objects of the active/placement
 # tables, warm chain with cold restarts.

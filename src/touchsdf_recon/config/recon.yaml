@@ -17,7 +17,8 @@ patches:
   seed: 0
 
 support:                   # free space the placement implies (lower-bound samples of the fit);
-                           # off: it did not help the procedural prior on real meshes (results.md)
+                           # off: on the real test split it helped neither the procedural
+                           # prior nor the shipped one at 20 touches (results.md, support)
   table: false             # nothing of the object lies below the table plane world z = table_z_m
   table_z_m: 0.0           # the table top in the world frame (m); the simulator's is 0
   mirrored_top: false      # nor above that plane mirrored through the known bbox centre
