@@ -773,6 +773,11 @@ def test_recon_answers_every_suggest_touch_request(recon, mesh_files, max_candid
     if min_touches > have:
         assert not response.success and "ask again" in response.message
         return
+    if not len(node.session.suggestion.points):  # a fit can leave none: every candidate
+        # touched or failing the approach tests (3 of 7 pairs of the patches below leave
+        # none, 1-8 the others); "no candidate left" is the answer then
+        assert not response.success and "no candidate" in response.message, response.message
+        return
     assert response.success, response.message
     n = len(response.points)
     assert 1 <= n <= (max_candidates or node.get_parameter("suggestions").value)
