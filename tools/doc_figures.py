@@ -296,6 +296,15 @@ FIGURES: tuple[Figure, ...] = (
     _curve_row("active_active_real_test", "| real test (10), active, shipped", (5, 10, 20)),
     _curve_row("active_active_real_test_committee_0.02",
                "| real test (10), active + committee 0.02", (5, 10, 20)),
+    # results.md, active touch with every touch at a suggestion (session 26)
+    _curve_row("active_active_unseen", "| unseen (12), active, shipped (every 3rd random)",
+               (5, 10, 20)),
+    _curve_row("active_active_unseen_no_random", "| unseen (12), active, no random touch",
+               (5, 10, 20)),
+    _curve_row("active_active_real_test", "| real test (10), active, every 3rd random",
+               (5, 10, 20)),
+    _curve_row("active_active_real_test_no_random", "| real test (10), active, no random touch",
+               (5, 10, 20)),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

@@ -213,6 +213,15 @@ timed active_committee_unseen evaluate --instances 1000-1001 --strategy active $
   --output runs/active/active_committee_unseen
 keep runs/active/active_committee_unseen/results.csv docs/results/active_active_unseen_committee.csv
 active_ablation committee_0.02  # the committee's term as a tie-break (weight 0.02; not shipped)
+# Active touch with every touch at a suggestion (touch.active_random_every 0; not shipped)
+NO_RANDOM="--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml"
+timed active_no_random_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
+  $NO_RANDOM --output runs/active/active_no_random_unseen
+keep runs/active/active_no_random_unseen/results.csv docs/results/active_active_unseen_no_random.csv
+timed active_no_random_real_test evaluate --instances none --real test --strategy active \
+  $ACTIVE $NO_RANDOM --output runs/active/active_no_random_real_test
+keep runs/active/active_no_random_real_test/results.csv \
+  docs/results/active_active_real_test_no_random.csv
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
