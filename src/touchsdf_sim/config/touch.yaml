@@ -41,3 +41,4 @@ touch:
   guided_max_tries: 16            # suggested targets tried per touch before a random one
   active_random_every: 3          # strategy active: every Nth touch random all the same (0: never):
                                   # suggestions lie on the fitted shape, a part it lacks is found by chance
+                                  # (0 measured in session 26: worse on procedural objects; results.md)
