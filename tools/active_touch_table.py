@@ -6,7 +6,8 @@
 Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
 at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" active candidates
 1 cm from the touches as shipped until session 23 and "_4cm" 4 cm (both beside the shipped
-random runs), "_before"
+random runs), "_seed1" the shipped prior and fit on seed 1 and "_seeds0-1" seeds 0 and 1
+together, "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -31,34 +32,42 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
 VARIANTS = {"": "shipped prior and fit",
+            "_seed1": "shipped prior and fit, seed 1",
+            "_seeds0-1": "shipped prior and fit, seeds 0 and 1",
             "_1cm": "1 cm spacing (shipped before session 23)",
             "_4cm": "4 cm spacing (not shipped)",
             "_before": "procedural prior, warm chain (shipped before)"}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": ""}
+# a variant that is the runs of other variants together (one configuration, several seeds)
+COMBINED = {"_seeds0-1": ("", "_seed1")}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 
 
-def _path(strategy: str, split: str, variant: str) -> Path:
-    """The CSV of one strategy's runs on one object set under a variant."""
+def _paths(strategy: str, split: str, variant: str) -> list[Path]:
+    """The CSVs of one strategy's runs on one object set under a variant."""
+    if variant in COMBINED:
+        return [p for part in COMBINED[variant] for p in _paths(strategy, split, part)]
     if strategy == "random":
         variant = RANDOM_OF.get(variant, variant)
-    return RESULTS / f"active_{strategy}_{split}{variant}.csv"
+    return [RESULTS / f"active_{strategy}_{split}{variant}.csv"]
 
 
-def load(split: str, variant: str = "") -> dict[str, dict[str, dict[int, dict[str, float]]]]:
-    """strategy -> object -> touches -> metric values (objects both strategies have)."""
+def load(split: str, variant: str = "") -> dict[str, dict[tuple, dict[int, dict[str, float]]]]:
+    """strategy -> (object, seed) -> touches -> metric values (runs both strategies have)."""
     data: dict = {}
     for strategy in STRATEGIES:
-        path = _path(strategy, split, variant)
-        if not path.is_file():
-            raise FileNotFoundError(f"{path} missing (run ONLY=active tools/regenerate_results.sh)")
         table: dict = defaultdict(dict)
-        with open(path) as fh:
-            for row in csv.DictReader(fh):
-                table[row["object"]][int(row["touches"])] = {
-                    k: float(row[k]) if row[k] not in ("", "None") else math.nan for k in METRICS}
+        for path in _paths(strategy, split, variant):
+            if not path.is_file():
+                raise FileNotFoundError(f"{path} missing (run ONLY=active "
+                                        "tools/regenerate_results.sh)")
+            with open(path) as fh:
+                for row in csv.DictReader(fh):
+                    table[row["object"], row["seed"]][int(row["touches"])] = {
+                        k: float(row[k]) if row[k] not in ("", "None") else math.nan
+                        for k in METRICS}
         data[strategy] = table
     common = set.intersection(*(set(t) for t in data.values()))
     return {s: {o: t for o, t in data[s].items() if o in common} for s in STRATEGIES}
@@ -74,7 +83,9 @@ def means(table: dict, metric: str) -> dict[int, float]:
 def report(data: dict, label: str) -> None:
     """The markdown table of one object set and the two goals."""
     counts = sorted(means(data["random"], "fscore_1pct"))
-    print(f"\n{label} ({len(data['random'])} objects), mean over objects:\n")
+    objects, seeds = ({key[i] for key in data["random"]} for i in (0, 1))
+    what = f"{len(objects)} objects" + (f" x {len(seeds)} seeds" if len(seeds) > 1 else "")
+    print(f"\n{label} ({what}), mean over {'runs' if len(seeds) > 1 else 'objects'}:\n")
     print("| strategy | metric | " + " | ".join(f"{n} touches" for n in counts) + " |")
     print("|---|---|" + "---|" * len(counts))
     for metric, name in METRICS.items():
@@ -103,8 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figure", type=Path, default=None, help="write the curves here (PNG)")
     args = parser.parse_args(argv)
-    found = [v for v in VARIANTS if all(_path(s, split, v).is_file()
-                                        for s in STRATEGIES for split in SPLITS)]
+    found = [v for v in VARIANTS if all(p.is_file() for s in STRATEGIES for split in SPLITS
+                                        for p in _paths(s, split, v))]
     if "" not in found:
         print(f"active_touch_table: error: {RESULTS}/active_*.csv missing (run ONLY=active "
               "tools/regenerate_results.sh)", file=sys.stderr)
