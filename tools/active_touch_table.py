@@ -6,8 +6,8 @@
 Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
 at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" active candidates
 1 cm from the touches as shipped until session 23 and "_4cm" 4 cm (both beside the shipped
-random runs), "_seed1" the shipped prior and fit on seed 1 and "_seeds0-1" seeds 0 and 1
-together, "_before"
+random runs), "_seed1" and "_seed2" the shipped prior and fit on seeds 1 and 2, "_seeds0-2"
+seeds 0-2 together, "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -33,14 +33,15 @@ RESULTS = ROOT / "docs" / "results"
 SPLITS = {"unseen": "unseen procedural", "real_test": "real test"}
 VARIANTS = {"": "shipped prior and fit",
             "_seed1": "shipped prior and fit, seed 1",
-            "_seeds0-1": "shipped prior and fit, seeds 0 and 1",
+            "_seed2": "shipped prior and fit, seed 2",
+            "_seeds0-2": "shipped prior and fit, seeds 0, 1 and 2",
             "_1cm": "1 cm spacing (shipped before session 23)",
             "_4cm": "4 cm spacing (not shipped)",
             "_before": "procedural prior, warm chain (shipped before)"}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": ""}
 # a variant that is the runs of other variants together (one configuration, several seeds)
-COMBINED = {"_seeds0-1": ("", "_seed1")}
+COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2")}
 STRATEGIES = ("random", "active")
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 

@@ -186,15 +186,17 @@ for strategy in random active; do
     $ACTIVE --output "runs/active/${strategy}_real_test"
   keep "runs/active/${strategy}_real_test/results.csv" \
     "docs/results/active_${strategy}_real_test.csv"
-  # the same on seed 1 (tools/active_touch_table.py's variants _seed1 and _seeds0-1)
-  timed "active_${strategy}_unseen_seed1" evaluate --instances 1000-1001 --seeds 1 \
-    --strategy $strategy $ACTIVE --output "runs/active/seed1_${strategy}_unseen"
-  keep "runs/active/seed1_${strategy}_unseen/results.csv" \
-    "docs/results/active_${strategy}_unseen_seed1.csv"
-  timed "active_${strategy}_real_test_seed1" evaluate --instances none --real test --seeds 1 \
-    --strategy $strategy $ACTIVE --output "runs/active/seed1_${strategy}_real_test"
-  keep "runs/active/seed1_${strategy}_real_test/results.csv" \
-    "docs/results/active_${strategy}_real_test_seed1.csv"
+  # the same on seeds 1 and 2 (tools/active_touch_table.py's variants _seed1, _seed2, _seeds0-2)
+  for seed in 1 2; do
+    timed "active_${strategy}_unseen_seed$seed" evaluate --instances 1000-1001 --seeds $seed \
+      --strategy $strategy $ACTIVE --output "runs/active/seed${seed}_${strategy}_unseen"
+    keep "runs/active/seed${seed}_${strategy}_unseen/results.csv" \
+      "docs/results/active_${strategy}_unseen_seed$seed.csv"
+    timed "active_${strategy}_real_test_seed$seed" evaluate --instances none --real test \
+      --seeds $seed --strategy $strategy $ACTIVE --output "runs/active/seed${seed}_${strategy}_real_test"
+    keep "runs/active/seed${seed}_${strategy}_real_test/results.csv" \
+      "docs/results/active_${strategy}_real_test_seed$seed.csv"
+  done
 done
 # Active touch under a spacing ablation (ablations/recon_active_NAME.yaml): both object sets,
 # beside the shipped random runs (tools/active_touch_table.py's variant _NAME)
