@@ -200,16 +200,18 @@ for strategy in random active; do
 done
 # Active touch under a spacing ablation (ablations/recon_active_NAME.yaml): both object sets,
 # beside the shipped random runs (tools/active_touch_table.py's variant _NAME)
-active_ablation() {
-  local name=$1 config="--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml"
+active_variant() {  # NAME "OPTIONS" [DIR]: active touch with extra evaluate options, both sets
+  local name=$1 options=$2 dir=${3:-active_$1}
   timed "active_${name}_unseen" evaluate --instances 1000-1001 --strategy active $ACTIVE \
-    $config --output "runs/active/active_${name}_unseen"
-  keep "runs/active/active_${name}_unseen/results.csv" \
-    "docs/results/active_active_unseen_${name}.csv"
+    $options --output "runs/active/${dir}_unseen"
+  keep "runs/active/${dir}_unseen/results.csv" "docs/results/active_active_unseen_${name}.csv"
   timed "active_${name}_real_test" evaluate --instances none --real test --strategy active \
-    $ACTIVE $config --output "runs/active/active_${name}_real_test"
-  keep "runs/active/active_${name}_real_test/results.csv" \
+    $ACTIVE $options --output "runs/active/${dir}_real_test"
+  keep "runs/active/${dir}_real_test/results.csv" \
     "docs/results/active_active_real_test_${name}.csv"
+}
+active_ablation() {
+  active_variant "$1" "--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml"
 }
 active_ablation 1cm  # candidates 1 cm from every touch, as shipped until session 23 (2.5 cm since)
 active_ablation 4cm  # 4 cm (not shipped)
@@ -225,23 +227,11 @@ timed active_committee_unseen evaluate --instances 1000-1001 --strategy active $
 keep runs/active/active_committee_unseen/results.csv docs/results/active_active_unseen_committee.csv
 active_ablation committee_0.02  # the committee's term as a tie-break (weight 0.02; not shipped)
 # Active touch with every touch at a suggestion (touch.active_random_every 0; not shipped)
-NO_RANDOM="--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml"
-timed active_no_random_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
-  $NO_RANDOM --output runs/active/active_no_random_unseen
-keep runs/active/active_no_random_unseen/results.csv docs/results/active_active_unseen_no_random.csv
-timed active_no_random_real_test evaluate --instances none --real test --strategy active \
-  $ACTIVE $NO_RANDOM --output runs/active/active_no_random_real_test
-keep runs/active/active_no_random_real_test/results.csv \
-  docs/results/active_active_real_test_no_random.csv
+active_variant no_random \
+  "--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml"
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
-FREE_SPACE="--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
-timed active_free_space_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
-  $FREE_SPACE --output runs/active/free_space_unseen
-keep runs/active/free_space_unseen/results.csv docs/results/active_active_unseen_free_space.csv
-timed active_free_space_real_test evaluate --instances none --real test --strategy active \
-  $ACTIVE $FREE_SPACE --output runs/active/free_space_real_test
-keep runs/active/free_space_real_test/results.csv \
-  docs/results/active_active_real_test_free_space.csv
+active_variant free_space \
+  "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml" free_space
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes
