@@ -38,6 +38,7 @@ from touchsdf_sim.placement_prior import PlacementError, placement_error_of, tol
 
 if TYPE_CHECKING:
     from touchsdf_recon.reconstructor import Reconstructor
+    from touchsdf_sim.touch import TouchConfig
 
 DEFAULT_CHECKPOINTS = (1, 5, 10, 20, 40)
 
@@ -84,7 +85,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         placement_error: PlacementError | None = None,
         estimate_tilt: bool | None = None, strategy: str = "random",
         fit_every_touch: bool = False, image_noise_m: float = 0.0,
-        segment_contact: bool = True, touch_config=None,
+        segment_contact: bool = True, touch_config: TouchConfig | None = None,
         on_checkpoint: Callable[[Reconstructor, dict], None] | None = None) -> RunResult:
     """Touch, perceive, fit and mesh one object; metrics at each checkpoint touch count.
 
@@ -324,7 +325,7 @@ def add_session_options(parser: argparse.ArgumentParser) -> None:
     add_object_options(parser)
 
 
-def touch_config(args: argparse.Namespace):
+def touch_config(args: argparse.Namespace) -> TouchConfig | None:
     """--touch-config as a TouchConfig (None: the shipped one); errors name the file."""
     from touchsdf_sim.touch import TouchConfig
 
