@@ -61,14 +61,10 @@ class SourceError(RuntimeError):
 
 @functools.cache
 def csv_rows(stem: str) -> list[dict]:
-    """docs/results/<stem>.csv, numbers as floats (tools/real_object_tables.py's reader); a stem
-    "a+b" is the rows of a.csv and b.csv together (one configuration's runs of two seeds)."""
-    data = []
-    for part in stem.split("+"):
-        rows = real_object_tables.rows(part)
-        if not rows:
-            raise SourceError(f"docs/results/{part}.csv is missing or empty")
-        data += rows
+    """docs/results/<stem>.csv, numbers as floats (tools/real_object_tables.py's reader)."""
+    data = real_object_tables.rows(stem)
+    if not data:
+        raise SourceError(f"docs/results/{stem}.csv is missing or empty")
     return data
 
 

@@ -179,23 +179,16 @@ keep runs/placement/pose_estimate/results.csv docs/results/pose_sensitivity_esti
 # results.md's tables and docs/figures/active_vs_random.png.
 ACTIVE="--touches 1 5 10 20 --fit-every-touch --workers 2"
 for strategy in random active; do
-  timed "active_${strategy}_unseen" evaluate --instances 1000-1001 --strategy $strategy $ACTIVE \
-    --output "runs/active/${strategy}_unseen"
-  keep "runs/active/${strategy}_unseen/results.csv" "docs/results/active_${strategy}_unseen.csv"
-  timed "active_${strategy}_real_test" evaluate --instances none --real test --strategy $strategy \
-    $ACTIVE --output "runs/active/${strategy}_real_test"
-  keep "runs/active/${strategy}_real_test/results.csv" \
-    "docs/results/active_${strategy}_real_test.csv"
-  # the same on seeds 1 and 2 (tools/active_touch_table.py's variants _seed1, _seed2, _seeds0-2)
-  for seed in 1 2; do
-    timed "active_${strategy}_unseen_seed$seed" evaluate --instances 1000-1001 --seeds $seed \
-      --strategy $strategy $ACTIVE --output "runs/active/seed${seed}_${strategy}_unseen"
-    keep "runs/active/seed${seed}_${strategy}_unseen/results.csv" \
-      "docs/results/active_${strategy}_unseen_seed$seed.csv"
-    timed "active_${strategy}_real_test_seed$seed" evaluate --instances none --real test \
-      --seeds $seed --strategy $strategy $ACTIVE --output "runs/active/seed${seed}_${strategy}_real_test"
-    keep "runs/active/seed${seed}_${strategy}_real_test/results.csv" \
-      "docs/results/active_${strategy}_real_test_seed$seed.csv"
+  for seed in 0 1 2; do  # seeds 1 and 2: tools/active_touch_table.py's _seed1, _seed2, _seeds0-2
+    tag=$([ $seed = 0 ] || echo "_seed$seed")
+    timed "active_${strategy}_unseen$tag" evaluate --instances 1000-1001 --seeds $seed \
+      --strategy $strategy $ACTIVE --output "runs/active/${strategy}_unseen$tag"
+    keep "runs/active/${strategy}_unseen$tag/results.csv" \
+      "docs/results/active_${strategy}_unseen$tag.csv"
+    timed "active_${strategy}_real_test$tag" evaluate --instances none --real test \
+      --seeds $seed --strategy $strategy $ACTIVE --output "runs/active/${strategy}_real_test$tag"
+    keep "runs/active/${strategy}_real_test$tag/results.csv" \
+      "docs/results/active_${strategy}_real_test$tag.csv"
   done
 done
 # Active touch under a spacing ablation (ablations/recon_active_NAME.yaml): both object sets,
