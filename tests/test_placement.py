@@ -115,7 +115,7 @@ def test_placement_config_refuses_nonsense() -> None:
                 {"polish_iterations": -1}, {"offset_centre": "guess"},
                 {"offset_centre": "shape_axis", "code_starts": "mean"},
                 {"area_exponent": -1.0}, {"untouched_weight": -0.5}, {"untouched_probes": 8},
-                {"untouched_radius": 0.0}):
+                {"untouched_radius": 0.0}, {"anchor_weight": -1e-3}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
 
@@ -622,6 +622,53 @@ def test_the_rung_observer_sees_every_start_then_each_rung_before_its_halving(
     last = {round(h.yaw, 6) for h in seen[-1][2]}
     assert {round(h.yaw, 6) for h in fit.hypotheses} == last, (
         "the survivors are not the last rung's hypotheses")
+
+
+class _SizedSphereDecoder(torch.nn.Module):
+    """A sphere whose radius is 0.3 + the code's first entry (object frame): the code and the
+    placement's size explain a larger sphere equally well."""
+
+    def __init__(self):
+        super().__init__()
+        self.frozen = torch.nn.Parameter(torch.zeros(1))
+
+    def forward(self, q: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        return q.norm(dim=-1) - (0.3 + latent[..., :1])
+
+
+def test_the_code_anchor_holds_a_fresh_starts_shape_and_lets_warm_ones_be() -> None:
+    """Touches of a sphere of radius 0.4, a start of radius 0.3 at size 1: the code or the
+    size can grow it. Free, the code takes a large share; anchored to its start
+    (anchor_weight), the code stays within a fifth of that drift and the size grows instead.
+    A warm start (an earlier fit's survivor) is not anchored: the same fit with and without
+    the anchor ends identically."""
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(800, 3))
+    surface = 0.4 * d / np.linalg.norm(d, axis=1, keepdims=True)
+    up, decoder = np.array([0.0, 1.0, 0.0]), _SizedSphereDecoder()
+    drift, size = {}, {}
+    for weight in (0.0, 3.0):
+        config = PlacementConfig(mode="estimate", survivors=1, window=5, on_table=False,
+                                 area_exponent=0.0, anchor_weight=weight, lr_latent=0.01,
+                                 lr_log_scale=0.01)
+        fit = fit_placement(decoder, surface, np.zeros(len(surface)), up,
+                            [Hypothesis(torch.zeros(4))], config, FitConfig(), iterations=200)
+        best = fit.hypotheses[0]
+        drift[weight], size[weight] = float(best.latent[0].abs()), math.exp(best.log_scale)
+        assert best.loss < 0.01, f"anchor {weight}: the sphere was not fitted (loss {best.loss})"
+    assert drift[3.0] < 0.2 * drift[0.0], (
+        f"code drift free {drift[0.0]:.4f}, anchored {drift[3.0]:.4f}")
+    assert size[3.0] > size[0.0], f"anchored, the size should grow instead: {size}"
+    ends = []
+    for weight in (0.0, 3.0):
+        config = PlacementConfig(mode="estimate", survivors=1, window=5, on_table=False,
+                                 area_exponent=0.0, anchor_weight=weight)
+        fit = fit_placement(decoder, surface, np.zeros(len(surface)), up,
+                            [Hypothesis(torch.zeros(4), warm=True)], config, FitConfig(),
+                            iterations=50)
+        ends.append((fit.hypotheses[0].latent.clone(), fit.hypotheses[0].log_scale))
+    assert torch.equal(ends[0][0], ends[1][0]) and ends[0][1] == ends[1][1], (
+        "a warm start's fit changed with the anchor")
 
 
 def test_known_placement_ignores_the_hypotheses() -> None:

@@ -80,6 +80,9 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
                            # ablations/recon_placement_rematch.yaml)
   rematch_compete: false   # ... the restarted copies join the hypotheses beside the originals
                            # and the halving keeps the better (false: they replace them)
+  anchor_weight: 0.0       # a search's fresh codes pay this x ||z - z_start||^2 (not the polish):
+                           # their shapes cannot bend far to fit a wrong placement (0: off; mixed
+                           # over three draws: results.md; ablations/recon_placement_anchor.yaml)
   refine_iterations: 120   # a fit of the survivors alone
   points_per_hypothesis: 384  # fit samples per hypothesis per iteration
   max_translation: 0.4     # |offset| per axis from the told centre (normalised; 0.1 = 2 cm at 0.2 m)

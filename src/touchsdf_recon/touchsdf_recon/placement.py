@@ -87,6 +87,11 @@ class PlacementConfig:
     # held (a rigid registration of each start's shape), then codes and placement together;
     # 0: off (60 measured worse on real objects: results.md, "Placement from touch")
     register_iterations: int = 0
+    # a search's fresh hypotheses pay anchor_weight * ||z - z_start||^2 beside the latent
+    # regulariser (z_start: the code each started from), so a start cannot bend its shape far
+    # to fit a wrong placement and the halving's losses tell placements apart; warm starts and
+    # the polish are free of it (0: off)
+    anchor_weight: float = 0.0
     points_per_hypothesis: int = 384  # samples per hypothesis per iteration (shared subset)
     lr_latent: float = 0.01  # Adam step sizes: latent code, fresh hypotheses
     lr_latent_warm: float = 0.002  # ... latent code, warm-started hypotheses
@@ -150,6 +155,8 @@ class PlacementConfig:
                 or self.untouched_probes < 64 or self.untouched_shell <= 0):
             raise ValueError("untouched_weight, area_exponent must be >= 0, untouched_radius and "
                              "untouched_shell > 0, untouched_probes >= 64")
+        if not self.anchor_weight >= 0:
+            raise ValueError("anchor_weight must be >= 0 (0: off)")
         if self.polish_iterations < 0 or self.rematch_rungs < 0:
             raise ValueError("polish_iterations and rematch_rungs must be >= 0 (0: off)")
         if not self.scale_hypotheses or not all(
@@ -510,6 +517,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
     log_s = torch.as_tensor([h.log_scale for h in alive], dtype=torch.float32)
     pose = [t.clone().requires_grad_(True) for t in (delta, yaw, tilt, log_s)]
     warm = torch.as_tensor([h.warm for h in alive])
+    anchor = latent.detach().clone()  # each start's code (anchor_weight: fresh ones only)
     gen = torch.Generator().manual_seed(config.seed)
     n = len(p_all)
     m = min(config.points_per_hypothesis, n)
@@ -550,13 +558,16 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         key = losses * area ** config.area_exponent * (1.0 + config.untouched_weight * frac)
         return torch.nan_to_num(key, nan=math.inf)  # a loss of 0 times no hull: last
 
-    def objective(p, s, b, params, lat, with_contact=True):
+    def objective(p, s, b, params, lat, with_contact=True, anchored=True):
         with_contact = contact is not None and with_contact
         # one decoder call for the fit samples and the contact points: each call re-casts the
         # frozen weights under autocast, which costs a small batch as much as its matmuls
         pred = told_sdf(torch.cat([p, contact]) if with_contact else p, params, lat)
         err = bounded_clamped_l1(pred[:, :len(p)], s, b, clamp, dim=1)
         reg = fit_config.reg_weight * lat.float().pow(2).sum(dim=1)
+        if config.anchor_weight > 0 and anchored:
+            drift = (lat.float() - anchor).pow(2).sum(dim=1)
+            reg = reg + config.anchor_weight * torch.where(warm, 0.0, drift)
         if with_contact:
             lowest = pred[:, len(p):].min(dim=1).values
             err = err + config.contact_weight * torch.relu(lowest)
@@ -599,6 +610,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         order = torch.argsort(ranked(scores, pose, latent))[:keep_n]
         alive = [alive[i] for i in order.tolist()]
         warm = warm[order]
+        anchor = anchor[order]
         with torch.no_grad():
             latent = latent[order].clone()
             pose = [t[order].clone() for t in pose]
@@ -611,8 +623,9 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
                     latent = torch.cat([latent, codes])
                     pose = [torch.cat([t, t]) for t in pose]
                     warm = torch.cat([warm, fresh])
+                    anchor = torch.cat([anchor, codes])
                 else:
-                    latent, warm = codes, fresh
+                    latent, warm, anchor = codes, fresh, codes.clone()
         latent.requires_grad_(True)
         pose = [t.requires_grad_(True) for t in pose]
 
@@ -626,7 +639,7 @@ def fit_placement(decoder: torch.nn.Module, points: np.ndarray, sdf: np.ndarray,
         finals = torch.zeros(len(alive))
         for chunk in torch.arange(len(p_eval)).split(16384):
             finals += objective(p_eval[chunk], s_eval[chunk], b_eval[chunk], pose, latent,
-                                with_contact=False) * len(chunk)
+                                with_contact=False, anchored=False) * len(chunk)
         finals = finals / len(p_eval)
         if contact is not None:
             lowest = told_sdf(contact, pose, latent).min(dim=1).values
