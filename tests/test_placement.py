@@ -115,7 +115,8 @@ def test_placement_config_refuses_nonsense() -> None:
                 {"polish_iterations": -1}, {"offset_centre": "guess"},
                 {"offset_centre": "shape_axis", "code_starts": "mean"},
                 {"area_exponent": -1.0}, {"untouched_weight": -0.5}, {"untouched_probes": 8},
-                {"untouched_radius": 0.0}, {"anchor_weight": -1e-3}):
+                {"untouched_radius": 0.0}, {"anchor_weight": -1e-3},
+                {"told_code_starts": -1}):
         with pytest.raises(ValueError):
             PlacementConfig(**bad)
 
@@ -231,6 +232,24 @@ def test_a_search_with_offset_centre_touches_starts_on_the_touched_walls_axis(
         assert np.abs(along - truth_along).max() < 0.005, (
             f"a start at {along} along the table, the bottle's axis at {truth_along}")
 
+
+def test_a_search_with_told_code_starts_also_starts_the_known_placements_own_codes(
+        estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``told_code_starts: 2`` adds 3 starts to the 8 yaws x 1 size: the mean code and the 2
+    training codes that best explain the samples, each at the told placement itself (yaw 0,
+    the told size and centre)."""
+    recon, starts, _, _ = _starts_of_a_bottle_search(
+        estimating_recon, monkeypatch, scale_hypotheses=(1.0,), offset_steps=1,
+        told_code_starts=2)
+    assert len(starts) == 8 + 3, f"{len(starts)} starts, expected 8 yaws + 3 told-code starts"
+    told = starts[8:]
+    points, sdf, _ = recon.all_samples()
+    expected = [recon.mean_latent, *recon.best_training_codes(points, sdf, 2)]
+    for h, code in zip(told, expected, strict=True):
+        assert torch.allclose(h.latent, code.float()), "a told-code start has another code"
+        assert h.yaw == 0.0 and h.log_scale == 0.0 and not h.delta.any(), (
+            f"a told-code start is not at the told placement: yaw {h.yaw}, log size "
+            f"{h.log_scale}, offset {h.delta}")
 
 def test_a_search_with_offset_centre_shape_axis_stands_each_start_by_its_own_axis(
         estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:

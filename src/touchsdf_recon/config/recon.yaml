@@ -83,6 +83,10 @@ placement:                 # where the object is (docs/architecture.md, "Placeme
   anchor_weight: 0.0       # a search's fresh codes pay this x ||z - z_start||^2 (not the polish):
                            # their shapes cannot bend far to fit a wrong placement (0: off; mixed
                            # over three draws: results.md; ablations/recon_placement_anchor.yaml)
+  told_code_starts: 0      # a search also starts the mean code and this many best training codes
+                           # at the told placement itself (the known fit's starts), beside the
+                           # turned ones: for a told centre and size with the yaw open (0: off;
+                           # ablations/recon_placement_yaw_search.yaml)
   refine_iterations: 120   # a fit of the survivors alone
   points_per_hypothesis: 384  # fit samples per hypothesis per iteration
   max_translation: 0.4     # |offset| per axis from the told centre (normalised; 0.1 = 2 cm at 0.2 m)

@@ -92,6 +92,11 @@ class PlacementConfig:
     # to fit a wrong placement and the halving's losses tell placements apart; warm starts and
     # the polish are free of it (0: off)
     anchor_weight: float = 0.0
+    # a search also starts at the told placement itself (yaw 0, the told size) from the mean code
+    # and this many training codes that best explain the samples there, the known placement's
+    # own starts: where the told centre and size are right and only the yaw is open, those
+    # compete with the turned starts (0: off; results.md, "Placement from touch")
+    told_code_starts: int = 0
     points_per_hypothesis: int = 384  # samples per hypothesis per iteration (shared subset)
     lr_latent: float = 0.01  # Adam step sizes: latent code, fresh hypotheses
     lr_latent_warm: float = 0.002  # ... latent code, warm-started hypotheses
@@ -155,8 +160,8 @@ class PlacementConfig:
                 or self.untouched_probes < 64 or self.untouched_shell <= 0):
             raise ValueError("untouched_weight, area_exponent must be >= 0, untouched_radius and "
                              "untouched_shell > 0, untouched_probes >= 64")
-        if not self.anchor_weight >= 0:
-            raise ValueError("anchor_weight must be >= 0 (0: off)")
+        if not self.anchor_weight >= 0 or self.told_code_starts < 0:
+            raise ValueError("anchor_weight and told_code_starts must be >= 0 (0: off)")
         if self.polish_iterations < 0 or self.rematch_rungs < 0:
             raise ValueError("polish_iterations and rematch_rungs must be >= 0 (0: off)")
         if not self.scale_hypotheses or not all(

@@ -511,6 +511,10 @@ class Reconstructor:
                                                 at_told, self.fit_config)
                 fresh = fresh_hypotheses(cfg, self.mean_latent, yaw_latents)
                 grid_centre = centre
+            if cfg.told_code_starts > 0:  # the known placement's starts, at the told one
+                codes = [self.mean_latent, *self.best_training_codes(points, sdf,
+                                                                     cfg.told_code_starts)]
+                fresh += [Hypothesis(code.detach().float().clone()) for code in codes]
             if cfg.offset_steps > 1 or centre is not None:  # 1: all at the told centre
                 fresh = registered_offsets(self.decoder, samples, fresh, self.table_level(),
                                            cfg, self.fit_config, grid_centre)
