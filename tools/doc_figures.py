@@ -286,6 +286,9 @@ FIGURES: tuple[Figure, ...] = (
     # results.md, the support prior with the shipped prior (session 26)
     _curve_row(REAL, "| shipped, support off"),
     _curve_row("real_test_support", "| support prior on"),
+    # results.md, the yaw search at the told placement (session 27)
+    _curve_row(REAL, "| known placement, shipped fit"),
+    _curve_row("real_test_yaw_search", "| yaw open, told the true placement"),
     # results.md, active touch with the committee of the cold start's other fits
     _curve_row("active_random_unseen", "| random", (5, 10, 20)),
     _curve_row("active_active_unseen", "| active, shipped", (5, 10, 20)),

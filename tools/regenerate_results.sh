@@ -67,6 +67,13 @@ timed real_test_support evaluate --instances none --real test --touches $TOUCHES
   --recon-config src/touchsdf_recon/config/ablations/recon_support.yaml \
   --output runs/eval_real_test_support
 keep runs/eval_real_test_support/results.csv docs/results/real_test_support.csv
+# The placement estimated with only the yaw open, told the true placement (not shipped):
+# results.md, "Placement from touch", the yaw search at the told placement.
+timed real_test_yaw_search evaluate --instances none --real test --touches $TOUCHES --workers 2 \
+  --placement estimate \
+  --recon-config src/touchsdf_recon/config/ablations/recon_placement_yaw_search.yaml \
+  --output runs/eval_real_test_yaw_search
+keep runs/eval_real_test_yaw_search/results.csv docs/results/real_test_yaw_search.csv
 # Cold starts held for 300 iterations past the early stop (not shipped; results.md, "Cold starts
 # that stop too early"): the real test split and the 12 unseen objects of the active/placement
 # tables, warm chain with cold restarts.
