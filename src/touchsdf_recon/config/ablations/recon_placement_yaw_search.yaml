@@ -3,8 +3,9 @@
 # its yaw unknown (keys not named here keep the shipped values). 8 turned starts, each from the
 # training code that best explains the touches at its yaw, plus the known placement's own
 # starts (the mean code and 3 training codes at yaw 0); centre and size may move 1 mm / 2 %.
-# Told the true placement, this fits the real test meshes to 0.6x the known fit's CD30k
-# (results.md, "Placement from touch": a yaw search at the told placement). Not shipped.
+# Told the true placement, this fits the real test meshes to 0.6-0.7x the known fit's CD30k
+# at a level or lower F@1% (results.md, "Placement from touch": a yaw search at the told
+# placement). Not shipped.
 #   evaluate ... --placement estimate --recon-config <this file>
 placement:
   mode: estimate
