@@ -251,6 +251,7 @@ def test_a_search_with_told_code_starts_also_starts_the_known_placements_own_cod
             f"a told-code start is not at the told placement: yaw {h.yaw}, log size "
             f"{h.log_scale}, offset {h.delta}")
 
+
 def test_a_search_with_offset_centre_shape_axis_stands_each_start_by_its_own_axis(
         estimating_recon, monkeypatch: pytest.MonkeyPatch) -> None:
     """With ``offset_centre: shape_axis``, every training shape's axis said to be 0.06 along
