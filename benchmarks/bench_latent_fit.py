@@ -12,7 +12,8 @@ core twice, side by side: told the true placement (known), and told one off by -
 update). Goal: the estimate fit at most 2x the known one; CD30k / F@1% scored in the true frame.
 Active touch (issue #14): after the known-placement fit of the same touches, the decision of
 where to touch next (shape uncertainty + candidate scoring, Reconstructor.suggest_touches),
-timed beside the fit it follows. Goal: at most 1 s on 2 cores.
+timed beside the fit it follows, with each objective (active_touch.objective: the expected
+information, the surface variance removed). Goal: at most 1 s on 2 cores.
 Cold restart with training-code starts (recon.yaml cold_restarts + training_code_starts: 3):
 the warm update plus the cold start and the 3 best training codes as separate fits, side by
 side with the same starts in one batched fit (latent_fit.fit_latents); same best loss expected.
@@ -314,19 +315,22 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
         if i + 1 == args.touches:
             recon.fit(warm_start=False)
     warm = recon.fit()
-    recon.suggest_touches(16)  # warm-up (the prior precision is computed once per model)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        suggestion = recon.suggest_touches(16)
-        times.append(time.perf_counter() - t0)
-    decision = float(np.median(times))
-    print(f"{'next touch (active), known':>34}: {decision:6.2f} s decision (median of {repeats}:"
-          f" {', '.join(f'{t:.2f}' for t in times)}), {len(suggestion.points)} candidates, best "
-          f"{suggestion.scores[0]:.1f} nats; the +1 touch fit before it {warm.result.time_s:.2f} s",
-          flush=True)
-    print(f"goal: decision {decision:.2f} s (<= 1 s) = {decision / warm.result.time_s:.2f}x the "
-          "+1 touch fit")
+    for objective, unit in (("information", "nats"), ("surface_variance", "mm^2")):
+        recon.config = replace(recon.config, active_touch=replace(
+            recon.config.active_touch, objective=objective))
+        recon.suggest_touches(16)  # warm-up (the prior precision is computed once per model)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            suggestion = recon.suggest_touches(16)
+            times.append(time.perf_counter() - t0)
+        decision = float(np.median(times))
+        print(f"{f'next touch (active, {objective})':>34}: {decision:6.2f} s decision (median of "
+              f"{repeats}: {', '.join(f'{t:.2f}' for t in times)}), {len(suggestion.points)} "
+              f"candidates, best {suggestion.scores[0]:.3g} {unit}; the +1 touch fit before it "
+              f"{warm.result.time_s:.2f} s", flush=True)
+        print(f"goal: decision ({objective}) {decision:.2f} s (<= 1 s) = "
+              f"{decision / warm.result.time_s:.2f}x the +1 touch fit")
 
 
 if __name__ == "__main__":

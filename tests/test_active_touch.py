@@ -26,6 +26,7 @@ from touchsdf_recon.active_touch import (
     sdf_jacobians,
     spread_out,
     surface_proposals,
+    surface_variance_removed,
 )
 
 DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
@@ -188,12 +189,76 @@ def test_the_committee_points_where_its_members_disagree_with_the_fit() -> None:
     assert not committee_information(decoder, [], points, np.zeros(3), noise, clamp).any()
 
 
+def test_the_surface_variance_a_patch_removes_is_the_posteriors_fall() -> None:
+    """surface_variance_removed against the posterior recomputed with the patch's rows added:
+    the mean over the surface samples of g Sigma g^T before less after."""
+    rng = np.random.default_rng(4)
+    L, m, S, noise = 6, 5, 40, 0.02
+    root = rng.normal(size=(L, L))
+    sigma = torch.as_tensor(root @ root.T / L + 0.1 * np.eye(L))
+    G = torch.as_tensor(rng.normal(size=(3, m, L)))
+    surface_G = torch.as_tensor(rng.normal(size=(S, L)))
+    removed = surface_variance_removed(G, sigma, surface_G, noise)
+    for c in range(3):
+        after = torch.linalg.inv(torch.linalg.inv(sigma) + G[c].T @ G[c] / noise**2)
+        fall = (((surface_G @ sigma) * surface_G).sum(1)
+                - ((surface_G @ after) * surface_G).sum(1)).mean()
+        assert float(removed[c]) == pytest.approx(float(fall), rel=1e-6), (
+            f"candidate {c}: {float(removed[c]):.6g} against the recomputed {float(fall):.6g}")
+
+
+class RadiusAndBump(torch.nn.Module):
+    """SDF |x| - 0.5 - z_0 - z_1 exp(-|x/|x| - (1,0,0)|^2 / 0.1): code value 0 moves the whole
+    surface, value 1 a small bump at +x (about 1/40 of the surface)."""
+
+    class config:  # noqa: N801 - mimics DecoderConfig's attribute
+        latent_size = 2
+
+    def forward(self, xyz: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        r = xyz.norm(dim=1).clamp_min(1e-6)
+        bump = torch.exp(-((xyz / r[:, None] - torch.tensor([1.0, 0.0, 0.0])) ** 2).sum(1) / 0.1)
+        z = latent if latent.dim() == 2 else latent[None].expand(len(xyz), -1)
+        return r - 0.5 - z[:, 0] - z[:, 1] * bump
+
+
+def test_surface_variance_prefers_a_touch_that_pins_the_whole_surface() -> None:
+    """The radius (prior std 0.02) moves all the surface, the bump (std 0.05) a small cap at +x.
+    The information about the code is largest on the bump (both values seen at once, the more
+    uncertain sum: the patch is too small to tell them apart); the surface variance falls most
+    where a touch pins the radius alone, since it moves the whole surface."""
+    decoder, z = RadiusAndBump(), torch.zeros(2)
+    prec = torch.diag(torch.tensor([1 / 0.02**2, 1 / 0.05**2], dtype=torch.float64))
+    config = ActiveTouchConfig(proposal_points=4000, patch_radius_m=0.002, noise_std_m=0.001,
+                               max_patch_deviation_m=0.02)
+    points, normals = surface_proposals(decoder, z, config, np.random.default_rng(0))
+    on_bump = points[:, 0] / 0.5 > 0.97
+    assert on_bump.any() and (~on_bump).sum() > 100
+    informed = rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals, config, 0.2)
+    assert informed.points[0, 0] / 0.5 > 0.97, (
+        f"the information should peak on the bump: best at {informed.points[0]}")
+    pinning = rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals,
+                           dataclasses.replace(config, objective="surface_variance"), 0.2,
+                           surface_points=points)
+    assert pinning.points[0, 0] / 0.5 < 0.9, (
+        f"the surface variance should fall most off the bump: best at {pinning.points[0]}")
+    bump_best = pinning.scores[pinning.points[:, 0] / 0.5 > 0.97].max()
+    assert bump_best < 0.6 * pinning.scores[0], (
+        f"a touch on the bump removes {bump_best:.3g} mm^2, one off it {pinning.scores[0]:.3g}")
+    # a touch off the bump pins the radius: the mean variance of 0.02^2 (normalised), 16 mm^2 at
+    # 0.2 m, falls by nearly all of it
+    assert pinning.scores[0] == pytest.approx((0.02 * 200) ** 2, rel=0.1), pinning.scores[0]
+    with pytest.raises(ValueError, match="surface_points"):
+        rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals,
+                     dataclasses.replace(config, objective="surface_variance"), 0.2)
+
+
 def test_config_refuses_nonsense() -> None:
     for bad in ({"candidates": 0}, {"patch_points": 1}, {"noise_std_m": 0.0},
                 {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0},
                 {"free_space_candidates": -1}, {"free_space_z": 0.0},
                 {"committee_weight": -1.0}, {"committee_loss_ratio": 0.5},
-                {"committee_points": 0}):
+                {"committee_points": 0}, {"objective": "entropy"}, {"variance_points": 0},
+                {"objective": "surface_variance", "committee_weight": 1.0}):
         with pytest.raises(ValueError):
             ActiveTouchConfig(**bad)
 

@@ -137,6 +137,11 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   committee_loss_ratio: 2.0  # members with a loss on the current samples above this x the
                            # current fit's are left out
   committee_points: 4096   # samples that score those losses (forward passes only)
+  objective: information   # what a touch is worth: information, the expected information of its
+                           # patch about the code (nats), or surface_variance, the surface
+                           # variance it is expected to remove, averaged over the predicted
+                           # surface (mm^2; a code direction counts by how much surface it moves)
+  variance_points: 1024    # surface samples that average (surface_variance)
   seed: 0
 
 latent_fit: {}             # overrides of the model's own fit recipe (card.json "latent_fit",

@@ -32,6 +32,8 @@ import torch
 from scipy.spatial import cKDTree
 from touchsdf_common.tactip import TacTipGeometry
 
+OBJECTIVES = ("information", "surface_variance")  # ActiveTouchConfig.objective
+
 
 @dataclass(frozen=True)
 class ActiveTouchConfig:
@@ -77,6 +79,13 @@ class ActiveTouchConfig:
     committee_weight: float = 0.0
     committee_loss_ratio: float = 2.0
     committee_points: int = 4096  # fit samples that score the members' losses (forward only)
+    # What a touch is worth (rank_touches): "information", the expected information of its
+    # patch about the code (nats; D-optimal: every uncertain direction of the code alike), or
+    # "surface_variance", the expected fall of the surface's variance averaged over the whole
+    # predicted surface (mm^2; V-optimal: a code direction counts by how much surface it moves,
+    # which is what the F-score and the CD measure), over variance_points surface samples.
+    objective: str = "information"
+    variance_points: int = 1024
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -101,6 +110,15 @@ class ActiveTouchConfig:
                 or self.committee_points < 1):
             raise ValueError("active_touch.committee_weight must be >= 0, committee_loss_ratio "
                              ">= 1 and committee_points >= 1")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"active_touch.objective must be one of {', '.join(OBJECTIVES)}, "
+                             f"got {self.objective!r}")
+        if self.variance_points < 1:
+            raise ValueError(f"active_touch.variance_points must be >= 1, got "
+                             f"{self.variance_points}")
+        if self.objective != "information" and self.committee_weight > 0:
+            raise ValueError("active_touch.committee_weight adds nats: it needs objective "
+                             "'information'")
         if self.projection_steps < 0 or self.min_separation_m < 0:
             raise ValueError("active_touch.projection_steps and min_separation_m "
                              "must be >= 0")
@@ -112,7 +130,8 @@ class TouchCandidates:
 
     points: np.ndarray  # (C, 3) on the predicted surface
     normals: np.ndarray  # (C, 3) outward unit normals (approach along -normal)
-    scores: np.ndarray  # (C,) expected information of the touch, nats
+    scores: np.ndarray  # (C,) expected information of the touch (nats), or the surface
+    # variance it is expected to remove (mm^2, averaged over the surface): config.objective
     surface_std: np.ndarray  # (C,) std of the surface position along the normal (normalised)
     levels: np.ndarray | None = None  # (C,) predicted SDF at the point: 0 on the surface, > 0
     # for a free-space candidate (how far in front of the predicted surface it lies)
@@ -235,22 +254,56 @@ def committee_information(decoder: torch.nn.Module, members: list[torch.Tensor],
     return (0.5 * (d / noise_std) ** 2).mean(axis=0)
 
 
+def surface_variance_removed(G: torch.Tensor, sigma: torch.Tensor, surface_G: torch.Tensor,
+                             noise: float) -> torch.Tensor:
+    """(C,) the surface variance each candidate's patch is expected to remove, averaged over
+    the surface samples (their displacement rows ``surface_G`` (S, L)), in the units of
+    ``noise`` squared.
+
+    Observing the patch (its rows G_c (m, L), noise ``noise``) takes the code covariance from
+    Sigma to Sigma - Sigma G_c^T A^-1 G_c Sigma, A = noise^2 I + G_c Sigma G_c^T; a surface
+    sample's variance g Sigma g^T falls by the same quadratic form in g, so the mean fall is
+    tr(A^-1 G_c M G_c^T) with M = Sigma G_S^T G_S Sigma / S, one (L, L) matrix for every
+    candidate."""
+    if not len(surface_G) or not len(G):
+        return torch.zeros(len(G), dtype=torch.float64)
+    spread = sigma @ surface_G.T
+    M = spread @ spread.T / len(surface_G)
+    eye = torch.eye(G.shape[1], dtype=torch.float64)
+    A = noise**2 * eye + G @ sigma @ G.transpose(1, 2)
+    B = G @ M @ G.transpose(1, 2)
+    return torch.diagonal(torch.linalg.solve(A, B), dim1=1, dim2=2).sum(dim=1).clamp_min(0.0)
+
+
+def _displacement_rows(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray
+                       ) -> tuple[np.ndarray, torch.Tensor]:
+    """(sdf (N,), G (N, L) float64): the surface displacement per unit code change at each
+    point, the SDF's change over its spatial slope."""
+    sdf, J, gx = sdf_jacobians(decoder, latent, points)
+    return sdf, torch.as_tensor(J / np.maximum(np.linalg.norm(gx, axis=1), 1e-6)[:, None],
+                                dtype=torch.float64)
+
+
 def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: torch.Tensor,
                  data_points: np.ndarray, points: np.ndarray, normals: np.ndarray,
                  config: ActiveTouchConfig, scale_m: float, levels: np.ndarray | None = None,
-                 sigma: torch.Tensor | None = None, bonus: np.ndarray | None = None
-                 ) -> TouchCandidates:
-    """Score candidate points by the expected information of touching there.
+                 sigma: torch.Tensor | None = None, bonus: np.ndarray | None = None,
+                 surface_points: np.ndarray | None = None) -> TouchCandidates:
+    """Score candidate points by what touching there is worth (``config.objective``).
 
     ``data_points`` (N, 3): surface samples already observed (the fit's); ``points``/``normals``:
     the candidates, already filtered for reachability; ``scale_m``: metres per normalised unit
     (for the ``_m`` settings); ``levels``: the predicted SDF at each candidate (None: all on the
     surface; free-space candidates lie in front of it); ``sigma``: the code posterior if
     already computed (code_posterior). ``bonus`` (C,): nats added to each candidate's score (the
-    committee's, committee_information). A candidate where the predicted level set curves away
-    from the tangent disc of the patch by more than ``max_patch_deviation_m`` is dropped: a rim
-    or an edge gives a grazing contact, not a patch. Returns the rest best first."""
+    committee's, committee_information). ``surface_points`` (S, 3): samples of the whole
+    predicted surface, which objective "surface_variance" averages over (required there). A
+    candidate where the predicted level set curves away from the tangent disc of the patch by
+    more than ``max_patch_deviation_m`` is dropped: a rim or an edge gives a grazing contact,
+    not a patch. Returns the rest best first."""
     noise = config.noise_std_m / scale_m
+    if config.objective == "surface_variance" and surface_points is None:
+        raise ValueError("objective 'surface_variance' needs the surface_points it averages over")
     if sigma is None:
         sigma = code_posterior(decoder, latent, prior_prec, data_points, config, scale_m)
     if not len(points):
@@ -259,18 +312,20 @@ def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: tor
     levels = np.zeros(len(points)) if levels is None else np.asarray(levels, np.float64)
     m = config.patch_points
     discs = patch_discs(points, normals, config.patch_radius_m / scale_m, m)
-    sdf, J, gx = sdf_jacobians(decoder, latent, discs.reshape(-1, 3))
+    sdf, G = _displacement_rows(decoder, latent, discs.reshape(-1, 3))
     flat = np.abs(sdf.reshape(len(points), m) - levels[:, None]).max(axis=1) <= \
         config.max_patch_deviation_m / scale_m
-    # surface displacement per unit code change: the SDF's change over its spatial slope
-    G = torch.as_tensor(J / np.maximum(np.linalg.norm(gx, axis=1), 1e-6)[:, None],
-                        dtype=torch.float64).reshape(len(points), m, -1)
-    G = G[torch.as_tensor(flat)]
+    G = G.reshape(len(points), m, -1)[torch.as_tensor(flat)]
     points, normals, levels = points[flat], normals[flat], levels[flat]
     variance = ((G[:, 0] @ sigma) * G[:, 0]).sum(dim=1).clamp_min(0.0).numpy()
-    gram = G @ sigma @ G.transpose(1, 2) / noise**2
-    eye = torch.eye(m, dtype=torch.float64)
-    scores = 0.5 * torch.linalg.slogdet(eye + gram)[1].numpy()
+    if config.objective == "surface_variance":
+        _, surface_G = _displacement_rows(decoder, latent, surface_points)
+        scores = (surface_variance_removed(G, sigma, surface_G, noise)
+                  * (1000.0 * scale_m) ** 2).numpy()  # normalised^2 -> mm^2
+    else:
+        gram = G @ sigma @ G.transpose(1, 2) / noise**2
+        eye = torch.eye(m, dtype=torch.float64)
+        scores = 0.5 * torch.linalg.slogdet(eye + gram)[1].numpy()
     if bonus is not None:
         scores = scores + np.asarray(bonus, np.float64)[flat]
     order = np.argsort(-scores, kind="stable")

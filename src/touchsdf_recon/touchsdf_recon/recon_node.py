@@ -357,8 +357,9 @@ class ReconNode(Node):
         response.surface_std = [float(v) for v in suggestion.surface_std_m[:n]]
         response.decision_time = float(suggestion.time_s)
         response.success = True
+        unit = "nats" if self.recon.config.active_touch.objective == "information" else "mm^2"
         response.message = (f"{n} candidates from the fit of {suggestion.num_touches} touches, "
-                            f"best {suggestion.scores[0]:.2f} nats")
+                            f"best {suggestion.scores[0]:.3g} {unit}")
         return response
 
     def _on_reconstruct(self, request: Reconstruct.Request,

@@ -38,7 +38,7 @@ class TouchSuggestion:
 
     points: np.ndarray  # (C, 3) predicted surface points
     normals: np.ndarray  # (C, 3) outward unit normals: approach along -normal
-    scores: np.ndarray  # (C,) expected information of a touch there, nats
+    scores: np.ndarray  # (C,) what a touch there is worth, nats or mm^2 (active_touch.objective)
     surface_std_m: np.ndarray  # (C,) std of the surface position along the normal
     num_touches: int  # touches of the fit they come from
     time_s: float  # what the decision took (uncertainty + scoring)
@@ -100,6 +100,8 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         return keep
 
     points, normals = surface_proposals(recon.decoder, recon.latent, cfg, rng)
+    surface = points[rng.choice(len(points), min(cfg.variance_points, len(points)),
+                                replace=False)] if cfg.objective == "surface_variance" else None
     keep = reachable(points, normals, cfg.candidates, True)
     points, normals, levels = points[keep], normals[keep], np.zeros(len(keep))
     if cfg.free_space_candidates:
@@ -117,7 +119,7 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
             recon.fit_config.clamp)
     ranked: TouchCandidates = rank_touches(
         recon.decoder, recon.latent, recon.prior_precision(), observed, points, normals, cfg,
-        scale, levels=levels, sigma=sigma, bonus=bonus)
+        scale, levels=levels, sigma=sigma, bonus=bonus, surface_points=surface)
     top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
                      cfg.suggestion_spacing_m)
     # a free-space target's press must reach the predicted surface behind it (3 std: the sim's
