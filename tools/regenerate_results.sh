@@ -232,6 +232,25 @@ active_variant no_random \
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 active_variant free_space \
   "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml" free_space
+# Active touch scored by the surface variance a touch is expected to remove (active_touch.objective
+# surface_variance; not shipped): seed 0 to 10 touches, seed 1 to 20, beside the shipped random runs
+SURFACE_VARIANCE=src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml
+for seed in 0 1; do
+  tag=$([ $seed = 0 ] || echo "_seed$seed")
+  counts=$([ $seed = 0 ] && echo "1 5 10" || echo "1 5 10 20")
+  # shellcheck disable=SC2086
+  timed "active_surface_variance_unseen$tag" evaluate --instances 1000-1001 --seeds $seed \
+    --strategy active --touches $counts --fit-every-touch --workers 2 \
+    --recon-config $SURFACE_VARIANCE --output "runs/active/surface_variance_unseen$tag"
+  keep "runs/active/surface_variance_unseen$tag/results.csv" \
+    "docs/results/active_active_unseen_surface_variance$tag.csv"
+  # shellcheck disable=SC2086
+  timed "active_surface_variance_real_test$tag" evaluate --instances none --real test \
+    --seeds $seed --strategy active --touches $counts --fit-every-touch --workers 2 \
+    --recon-config $SURFACE_VARIANCE --output "runs/active/surface_variance_real_test$tag"
+  keep "runs/active/surface_variance_real_test$tag/results.csv" \
+    "docs/results/active_active_real_test_surface_variance$tag.csv"
+done
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes
