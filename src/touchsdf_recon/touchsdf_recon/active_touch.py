@@ -15,9 +15,12 @@ A touch observes a patch, not a point. The candidate touches are points on the p
 (random points in the box projected onto the zero level set); each one's score is the expected
 information of observing its patch (a disc of ``patch_radius_m`` in its tangent plane),
 0.5 logdet(I + G Sigma G^T / noise^2) nats, so a patch of points that all say the same thing
-counts once. Reachability is the robot's to judge; here only what any arm on a table needs:
-above the table, not approached from below, not on a touched patch, and a press that fits the
-predicted shape (approachable()).
+counts once; or (``objective: surface_variance``, not shipped) the variance of the surface
+position it is expected to remove, averaged over the whole predicted surface
+(surface_variance_removed), so that a code direction counts by how much surface it moves.
+Reachability is the robot's to judge; here only what any arm on a table needs: above the
+table, not approached from below, not on a touched patch, and a press that fits the predicted
+shape (approachable()).
 
 Everything is in the normalised frame of the fitted shape except the ``_m`` fields (metres),
 which the caller converts with the placement's scale. No rclpy.
