@@ -232,6 +232,17 @@ active_variant no_random \
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 active_variant free_space \
   "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml" free_space
+for seed in 1 2; do  # the same on seeds 1 and 2 (session 28), beside the shipped random runs
+  for split in unseen real_test; do
+    objects=$([ $split = unseen ] && echo "--instances 1000-1001" || echo "--instances none --real test")
+    # shellcheck disable=SC2086
+    timed "active_free_space_${split}_seed$seed" evaluate $objects --seeds $seed --strategy active \
+      $ACTIVE --recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml \
+      --output "runs/active/free_space_${split}_seed$seed"
+    keep "runs/active/free_space_${split}_seed$seed/results.csv" \
+      "docs/results/active_active_${split}_free_space_seed$seed.csv"
+  done
+done
 # Active touch scored by the surface variance a touch is expected to remove (active_touch.objective
 # surface_variance; not shipped): seed 0 to 10 touches, seed 1 to 20, beside the shipped random runs
 SURFACE_VARIANCE=src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml
