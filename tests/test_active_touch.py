@@ -224,8 +224,9 @@ class RadiusAndBump(torch.nn.Module):
 def test_surface_variance_prefers_a_touch_that_pins_the_whole_surface() -> None:
     """The radius (prior std 0.02) moves all the surface, the bump (std 0.05) a small cap at +x.
     The information about the code is largest on the bump (both values seen at once, the more
-    uncertain sum: the patch is too small to tell them apart); the surface variance falls most
-    where a touch pins the radius alone, since it moves the whole surface."""
+    uncertain sum, which the small patch barely tells apart); the surface variance falls most
+    where a touch pins the radius alone, since it moves the whole surface (on the cap it removes
+    about half as much)."""
     decoder, z = RadiusAndBump(), torch.zeros(2)
     prec = torch.diag(torch.tensor([1 / 0.02**2, 1 / 0.05**2], dtype=torch.float64))
     config = ActiveTouchConfig(proposal_points=4000, patch_radius_m=0.002, noise_std_m=0.001,
