@@ -297,6 +297,7 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
     import time
 
     from touchsdf_objects.objects import load_object
+    from touchsdf_recon.active_touch import OBJECTIVE_UNITS
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.scene import SceneConfig, placement_pose
 
@@ -315,7 +316,7 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
         if i + 1 == args.touches:
             recon.fit(warm_start=False)
     warm = recon.fit()
-    for objective, unit in (("information", "nats"), ("surface_variance", "mm^2")):
+    for objective, unit in OBJECTIVE_UNITS.items():
         recon.config = replace(recon.config, active_touch=replace(
             recon.config.active_touch, objective=objective))
         recon.suggest_touches(16)  # warm-up (the prior precision is computed once per model)

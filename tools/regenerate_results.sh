@@ -232,36 +232,31 @@ active_variant no_random \
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
 active_variant free_space \
   "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml" free_space
-for seed in 1 2; do  # the same on seeds 1 and 2 (session 28), beside the shipped random runs
+# An active-touch configuration on one seed, both object sets, beside the shipped random runs of
+# that seed: steps active_NAME_SPLIT[_seedN], rows results/active_active_SPLIT_NAME[_seedN].csv
+active_seeded() {  # NAME SEED RECON_YAML "TOUCH COUNTS"
+  local name=$1 seed=$2 config=$3 counts=$4 split objects tag
+  tag=$([ "$seed" = 0 ] || echo "_seed$seed")
   for split in unseen real_test; do
     objects=$([ $split = unseen ] && echo "--instances 1000-1001" || echo "--instances none --real test")
     # shellcheck disable=SC2086
-    timed "active_free_space_${split}_seed$seed" evaluate $objects --seeds $seed --strategy active \
-      $ACTIVE --recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml \
-      --output "runs/active/free_space_${split}_seed$seed"
-    keep "runs/active/free_space_${split}_seed$seed/results.csv" \
-      "docs/results/active_active_${split}_free_space_seed$seed.csv"
+    timed "active_${name}_${split}$tag" evaluate $objects --seeds "$seed" --strategy active \
+      --touches $counts --fit-every-touch --workers 2 --recon-config "$config" \
+      --output "runs/active/${name}_${split}$tag"
+    keep "runs/active/${name}_${split}$tag/results.csv" \
+      "docs/results/active_active_${split}_${name}$tag.csv"
   done
+}
+# free-space candidates on seeds 1 and 2 too (session 28)
+for seed in 1 2; do
+  active_seeded free_space $seed src/touchsdf_recon/config/ablations/recon_active_free_space.yaml \
+    "1 5 10 20"
 done
 # Active touch scored by the surface variance a touch is expected to remove (active_touch.objective
-# surface_variance; not shipped): seed 0 to 10 touches, seed 1 to 20, beside the shipped random runs
+# surface_variance; not shipped): seed 0 to 10 touches, seed 1 to 20
 SURFACE_VARIANCE=src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml
-for seed in 0 1; do
-  tag=$([ $seed = 0 ] || echo "_seed$seed")
-  counts=$([ $seed = 0 ] && echo "1 5 10" || echo "1 5 10 20")
-  # shellcheck disable=SC2086
-  timed "active_surface_variance_unseen$tag" evaluate --instances 1000-1001 --seeds $seed \
-    --strategy active --touches $counts --fit-every-touch --workers 2 \
-    --recon-config $SURFACE_VARIANCE --output "runs/active/surface_variance_unseen$tag"
-  keep "runs/active/surface_variance_unseen$tag/results.csv" \
-    "docs/results/active_active_unseen_surface_variance$tag.csv"
-  # shellcheck disable=SC2086
-  timed "active_surface_variance_real_test$tag" evaluate --instances none --real test \
-    --seeds $seed --strategy active --touches $counts --fit-every-touch --workers 2 \
-    --recon-config $SURFACE_VARIANCE --output "runs/active/surface_variance_real_test$tag"
-  keep "runs/active/surface_variance_real_test$tag/results.csv" \
-    "docs/results/active_active_real_test_surface_variance$tag.csv"
-done
+active_seeded surface_variance 0 $SURFACE_VARIANCE "1 5 10"
+active_seeded surface_variance 1 $SURFACE_VARIANCE "1 5 10 20"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes

@@ -35,7 +35,8 @@ import torch
 from scipy.spatial import cKDTree
 from touchsdf_common.tactip import TacTipGeometry
 
-OBJECTIVES = ("information", "surface_variance")  # ActiveTouchConfig.objective
+# ActiveTouchConfig.objective -> the unit of its scores
+OBJECTIVE_UNITS = {"information": "nats", "surface_variance": "mm^2"}
 
 
 @dataclass(frozen=True)
@@ -113,8 +114,8 @@ class ActiveTouchConfig:
                 or self.committee_points < 1):
             raise ValueError("active_touch.committee_weight must be >= 0, committee_loss_ratio "
                              ">= 1 and committee_points >= 1")
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"active_touch.objective must be one of {', '.join(OBJECTIVES)}, "
+        if self.objective not in OBJECTIVE_UNITS:
+            raise ValueError(f"active_touch.objective must be one of {', '.join(OBJECTIVE_UNITS)}, "
                              f"got {self.objective!r}")
         if self.variance_points < 1:
             raise ValueError(f"active_touch.variance_points must be >= 1, got "

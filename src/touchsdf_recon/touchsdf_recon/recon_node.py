@@ -38,6 +38,7 @@ from visualization_msgs.msg import Marker
 
 from touchsdf_msgs.msg import LocalSurface, ObjectInfo, PlacementEstimate, Reconstruction
 from touchsdf_msgs.srv import Reconstruct, SuggestTouch
+from touchsdf_recon.active_touch import OBJECTIVE_UNITS
 from touchsdf_recon.ground_truth import GroundTruthRefusedError, allowed_roots, load_ground_truth
 from touchsdf_recon.precision import precision_label
 from touchsdf_recon.recon_session import IncomingPatch, ObjectAnnouncement, ReconSession, Update
@@ -357,7 +358,7 @@ class ReconNode(Node):
         response.surface_std = [float(v) for v in suggestion.surface_std_m[:n]]
         response.decision_time = float(suggestion.time_s)
         response.success = True
-        unit = "nats" if self.recon.config.active_touch.objective == "information" else "mm^2"
+        unit = OBJECTIVE_UNITS[self.recon.config.active_touch.objective]
         response.message = (f"{n} candidates from the fit of {suggestion.num_touches} touches, "
                             f"best {suggestion.scores[0]:.3g} {unit}")
         return response
