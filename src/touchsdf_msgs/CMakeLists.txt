@@ -26,5 +26,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 # numpy conversions for these interfaces (Image, PointCloud2, Mesh, Pose), in the spirit of sensor_msgs_py.
 ament_python_install_package(touchsdf_msgs_py)
 
+# the Fast DDS profile every node loads (node_main.py says why)
+install(FILES config/fastdds_services.xml DESTINATION share/${PROJECT_NAME}/config)
+
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

@@ -2,10 +2,41 @@
 
 from __future__ import annotations
 
+import faulthandler
+import os
 import signal
 import sys
 import threading
 from collections.abc import Callable
+
+# Fast DDS reads its XML profiles from the file this variable names (Fast DDS 2.x, Jazzy).
+PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+# A clean stop takes about a second (sim, perception, recon); past this many seconds every
+# thread's stack goes to stderr, so a stop that hangs says where (a test harness or launch
+# escalates to SIGKILL soon after, which would leave nothing to read).
+SHUTDOWN_WATCHDOG_S = 5.0
+
+
+def use_service_profile() -> str | None:
+    """Point Fast DDS at touchsdf_msgs' service profile unless the user named a file of their own.
+
+    Without it a service can drop the answer to a client created a moment before the request,
+    whose reply reader the server has not matched yet (config/fastdds_services.xml says more).
+    Returns the file now in use, or None where touchsdf_msgs' share folder is not found.
+    """
+    if os.environ.get(PROFILES_ENV):
+        return os.environ[PROFILES_ENV]
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        share = get_package_share_directory("touchsdf_msgs")
+    except PackageNotFoundError:
+        return None
+    path = os.path.join(share, "config", "fastdds_services.xml")
+    if not os.path.isfile(path):
+        return None
+    os.environ[PROFILES_ENV] = path
+    return path
 
 
 def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
@@ -19,7 +50,11 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
     down at once, under worker threads that may still be publishing (their publish then fails,
     and the node counts an error or its thread dies). Here the executor stops first (no callback
     is running afterwards), then the node's optional stop() (worker threads finish what they are
-    doing, the simulator disconnects), and only then the node and rclpy shut down.
+    doing, the simulator disconnects), and only then the node and rclpy shut down. A stop that
+    takes longer than SHUTDOWN_WATCHDOG_S prints every thread's stack to stderr (the watchdog
+    stays armed through interpreter exit, where a hang would otherwise be silent: this is meant
+    to be the process's last act). Before rclpy.init the service profile is put in place
+    (use_service_profile).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -27,6 +62,7 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
     from touchsdf_common.memory import bound_allocator_growth
 
     bound_allocator_growth()  # RSS tracks live data over a long run (see memory.py)
+    use_service_profile()
     stop_requested = threading.Event()
     # Set before init, so a signal during it only asks the loop below to stop (with
     # SignalHandlerOptions.NO rclpy installs no handlers of its own), and set explicitly: SIGINT
@@ -60,6 +96,7 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
             while not stop_requested.wait(0.2):
                 pass
         finally:
+            faulthandler.dump_traceback_later(SHUTDOWN_WATCHDOG_S, exit=False)
             executor.shutdown()
             spinner.join(timeout=10.0)
             stop = getattr(node, "stop", None)
