@@ -48,8 +48,9 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
 
     SIGINT and SIGTERM are handled here rather than by rclpy, whose handler shuts the context
     down at once, under worker threads that may still be publishing (their publish then fails,
-    and the node counts an error or its thread dies). Here the executor stops first (no callback
-    is running afterwards), then the node's optional stop() (worker threads finish what they are
+    and the node counts an error or its thread dies). Here the executor stops first (it starts
+    no callback afterwards; rclpy 7.1's shutdown does not wait for one already running in its
+    pool), then the node's optional stop() (worker threads finish what they are
     doing, the simulator disconnects), and only then the node and rclpy shut down. A stop that
     takes longer than SHUTDOWN_WATCHDOG_S prints every thread's stack to stderr (the watchdog
     stays armed through interpreter exit, where a hang would otherwise be silent: this is meant
@@ -79,33 +80,29 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
             return 2
         executor = MultiThreadedExecutor(num_threads=num_threads)
         executor.add_node(node)
-        failure: list[BaseException] = []
-
-        def spin() -> None:
-            try:
-                executor.spin()
-            except ExternalShutdownException:
-                pass
-            except BaseException as exc:  # noqa: BLE001 - a callback raised: end the process
-                failure.append(exc)
-            stop_requested.set()
-
-        spinner = threading.Thread(target=spin, name="executor", daemon=True)
-        spinner.start()
+        failure: BaseException | None = None
         try:
-            while not stop_requested.wait(0.2):
-                pass
+            # Spun here, in the main thread, a fifth of a second at a time (a signal's handler
+            # runs when the wait returns), so that nothing is spinning when the executor is shut
+            # down below. Shut down from another thread, rclpy's executor races the spinning
+            # thread: it clears the nodes and destroys the guard condition while that thread may
+            # be building its next wait set, which can then hold nothing that ever wakes it.
+            while not stop_requested.is_set() and executor.context.ok():
+                executor.spin_once(timeout_sec=0.2)
+        except ExternalShutdownException:
+            pass
+        except BaseException as exc:  # noqa: BLE001 - a callback raised: end the process
+            failure = exc
         finally:
             faulthandler.dump_traceback_later(SHUTDOWN_WATCHDOG_S, exit=False)
             executor.shutdown()
-            spinner.join(timeout=10.0)
             stop = getattr(node, "stop", None)
             if stop is not None:
                 stop()
             node.destroy_node()
             rclpy.try_shutdown()
-        if failure:
-            raise failure[0]
+        if failure is not None:
+            raise failure
         return 0
     finally:
         for sig, handler in previous.items():
