@@ -198,20 +198,25 @@ for strategy in random active; do
       "docs/results/active_${strategy}_real_test$tag.csv"
   done
 done
-# Active touch under a spacing ablation (ablations/recon_active_NAME.yaml): both object sets,
-# beside the shipped random runs (tools/active_touch_table.py's variant _NAME)
-active_variant() {  # NAME "OPTIONS" [DIR]: active touch with extra evaluate options, both sets
-  local name=$1 options=$2 dir=${3:-active_$1}
-  timed "active_${name}_unseen" evaluate --instances 1000-1001 --strategy active $ACTIVE \
-    $options --output "runs/active/${dir}_unseen"
-  keep "runs/active/${dir}_unseen/results.csv" "docs/results/active_active_unseen_${name}.csv"
-  timed "active_${name}_real_test" evaluate --instances none --real test --strategy active \
-    $ACTIVE $options --output "runs/active/${dir}_real_test"
-  keep "runs/active/${dir}_real_test/results.csv" \
-    "docs/results/active_active_real_test_${name}.csv"
+# An active-touch configuration on one seed, both object sets, beside the shipped random runs of
+# that seed (tools/active_touch_table.py's variant _NAME): steps active_NAME_SPLIT[_seedN], rows
+# results/active_active_SPLIT_NAME[_seedN].csv, runs in runs/active/DIR_SPLIT[_seedN]
+active_runs() {  # NAME SEED "TOUCH COUNTS" "EVALUATE OPTIONS" [DIR, default NAME]
+  local name=$1 seed=$2 counts=$3 options=$4 dir=${5:-$1} split objects tag
+  tag=$([ "$seed" = 0 ] || echo "_seed$seed")
+  for split in unseen real_test; do
+    objects=$([ $split = unseen ] && echo "--instances 1000-1001" || echo "--instances none --real test")
+    # shellcheck disable=SC2086
+    timed "active_${name}_${split}$tag" evaluate $objects --seeds "$seed" --strategy active \
+      --touches $counts --fit-every-touch --workers 2 $options \
+      --output "runs/active/${dir}_${split}$tag"
+    keep "runs/active/${dir}_${split}$tag/results.csv" \
+      "docs/results/active_active_${split}_${name}$tag.csv"
+  done
 }
-active_ablation() {
-  active_variant "$1" "--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml"
+active_ablation() {  # NAME: ablations/recon_active_NAME.yaml on seed 0, 1 to 20 touches
+  active_runs "$1" 0 "1 5 10 20" \
+    "--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml" "active_$1"
 }
 active_ablation 1cm  # candidates 1 cm from every touch, as shipped until session 23 (2.5 cm since)
 active_ablation 4cm  # 4 cm (not shipped)
@@ -227,36 +232,19 @@ timed active_committee_unseen evaluate --instances 1000-1001 --strategy active $
 keep runs/active/active_committee_unseen/results.csv docs/results/active_active_unseen_committee.csv
 active_ablation committee_0.02  # the committee's term as a tie-break (weight 0.02; not shipped)
 # Active touch with every touch at a suggestion (touch.active_random_every 0; not shipped)
-active_variant no_random \
-  "--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml"
-# Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml)
-active_variant free_space \
-  "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml" free_space
-# An active-touch configuration on one seed, both object sets, beside the shipped random runs of
-# that seed: steps active_NAME_SPLIT[_seedN], rows results/active_active_SPLIT_NAME[_seedN].csv
-active_seeded() {  # NAME SEED RECON_YAML "TOUCH COUNTS"
-  local name=$1 seed=$2 config=$3 counts=$4 split objects tag
-  tag=$([ "$seed" = 0 ] || echo "_seed$seed")
-  for split in unseen real_test; do
-    objects=$([ $split = unseen ] && echo "--instances 1000-1001" || echo "--instances none --real test")
-    # shellcheck disable=SC2086
-    timed "active_${name}_${split}$tag" evaluate $objects --seeds "$seed" --strategy active \
-      --touches $counts --fit-every-touch --workers 2 --recon-config "$config" \
-      --output "runs/active/${name}_${split}$tag"
-    keep "runs/active/${name}_${split}$tag/results.csv" \
-      "docs/results/active_active_${split}_${name}$tag.csv"
-  done
-}
-# free-space candidates on seeds 1 and 2 too (session 28)
-for seed in 1 2; do
-  active_seeded free_space $seed src/touchsdf_recon/config/ablations/recon_active_free_space.yaml \
-    "1 5 10 20"
+active_runs no_random 0 "1 5 10 20" \
+  "--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml" active_no_random
+# Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml),
+# seeds 0-2 (1 and 2 since session 28)
+for seed in 0 1 2; do
+  active_runs free_space $seed "1 5 10 20" \
+    "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
 done
 # Active touch scored by the surface variance a touch is expected to remove (active_touch.objective
 # surface_variance; not shipped): seed 0 to 10 touches, seed 1 to 20
-SURFACE_VARIANCE=src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml
-active_seeded surface_variance 0 $SURFACE_VARIANCE "1 5 10"
-active_seeded surface_variance 1 $SURFACE_VARIANCE "1 5 10 20"
+SURFACE_VARIANCE="--recon-config src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml"
+active_runs surface_variance 0 "1 5 10" "$SURFACE_VARIANCE"
+active_runs surface_variance 1 "1 5 10 20" "$SURFACE_VARIANCE"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes
