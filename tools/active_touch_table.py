@@ -2,6 +2,7 @@
 """Tables and figure of docs/results.md's "Active touch" section, from docs/results/.
 
     python tools/active_touch_table.py [--figure docs/figures/active_vs_random.png]
+    python tools/active_touch_table.py --compare active_active_unseen_4cm active_active_unseen
 
 Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active --fit-every-touch
 at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" active candidates
@@ -13,8 +14,10 @@ tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
 count over the objects both strategies finished, then the issue's two goals: active's touch
 count that reaches random's 20-touch mean F@1%, and active's CD30k at 10 touches against
-random's. The figure has one row per variant and one panel per object set and metric, both
-strategies' mean curves in each.
+random's, each with a 95 % interval from a bootstrap over the objects (an object's seeds
+resampled together: they share a shape, so they are not independent draws), which says whether
+a goal's verdict would survive other objects of the same kinds. The figure has one row per
+variant and one panel per object set and metric, both strategies' mean curves in each.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ RANDOM_OF = {"_1cm": "", "_4cm": ""}
 # a variant that is the runs of other variants together (one configuration, several seeds)
 COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2")}
 STRATEGIES = ("random", "active")
+BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10000, 0
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
 
 
@@ -81,6 +85,29 @@ def means(table: dict, metric: str) -> dict[int, float]:
             for n in counts}
 
 
+def object_bootstrap(runs: list[tuple], statistic, resamples: int = BOOTSTRAP_RESAMPLES,
+                     seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """The 95 % percentile interval of statistic(weights) over resamples of the objects.
+
+    runs: the (object, seed) keys; statistic maps run weights (resamples, runs) -- how often
+    each run's object was drawn -- to one value per resample.
+    """
+    objects = sorted({obj for obj, _ in runs})
+    index = np.array([objects.index(obj) for obj, _ in runs])
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(objects), size=(resamples, len(objects)))
+    counts = np.stack([np.bincount(d, minlength=len(objects)) for d in draws])
+    values = statistic(counts[:, index].astype(float))
+    low, high = np.nanpercentile(values, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def _weighted_mean(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Mean of values (runs,) under each row of weights (resamples, runs), NaN runs left out."""
+    w = np.where(np.isnan(values), 0.0, weights)
+    return (w @ np.nan_to_num(values)) / w.sum(axis=1)
+
+
 def report(data: dict, label: str) -> None:
     """The markdown table of one object set and the two goals."""
     counts = sorted(means(data["random"], "fscore_1pct"))
@@ -104,17 +131,78 @@ def report(data: dict, label: str) -> None:
     print(f"\ngoal 1: random's {top}-touch mean F@1% {rand_f[top]:.3f} is reached by active at "
           + (f"{reach} touches (F@1% {act_f[reach]:.3f})" if reach else "no touch count")
           + f" (goal: <= 10 touches: {'met' if met else 'not met'})")
+    runs = sorted(data["random"])
+
+    def column(strategy: str, touches: int, metric: str) -> np.ndarray:
+        return np.array([data[strategy][run].get(touches, {}).get(metric, math.nan)
+                         for run in runs])
+
     if 10 in counts:
+        a_f, r_f = column("active", 10, "fscore_1pct"), column("random", top, "fscore_1pct")
+        low, high = object_bootstrap(runs, lambda w: _weighted_mean(w, a_f)
+                                     - _weighted_mean(w, r_f))
+        print(f"  95 % interval over objects: active's F@1% at 10 touches minus random's at "
+              f"{top}: {low:+.3f} to {high:+.3f}")
         below = 100 * (1 - act_cd[10] / rand_cd[10])
         print(f"goal 2: CD30k at 10 touches, active {act_cd[10]:.5f} vs random "
               f"{rand_cd[10]:.5f}: active {abs(below):.1f} % {'below' if below >= 0 else 'above'}"
               f" random's (goal: >= 30 % below: {'met' if below >= 30 else 'not met'})")
+        a_cd = column("active", 10, "chamfer_distance_30k")
+        r_cd = column("random", 10, "chamfer_distance_30k")
+        low, high = object_bootstrap(runs, lambda w: 100 * (1 - _weighted_mean(w, a_cd)
+                                                              / _weighted_mean(w, r_cd)))
+        print(f"  95 % interval over objects: active's CD30k at 10 touches {low:.1f} to "
+              f"{high:.1f} % below random's")
+
+
+def _rows(name: str) -> dict[tuple, dict[str, float]]:
+    """(object, seed, touches) -> metric values of one CSV in docs/results/."""
+    path = RESULTS / f"{name}.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} missing")
+    with open(path) as fh:
+        return {(row["object"], row["seed"], int(row["touches"])):
+                {k: float(row[k]) if row[k] not in ("", "None") else math.nan for k in METRICS}
+                for row in csv.DictReader(fh)}
+
+
+def compare(first: str, second: str, touches: int = 10) -> None:
+    """Two sets of runs paired on their common (object, seed): F@1% difference and how far the
+    first's CD30k is below the second's at `touches`, each with its 95 % object interval."""
+    a, b = _rows(first), _rows(second)
+    runs = sorted({(obj, seed) for obj, seed, n in a if n == touches and (obj, seed, n) in b})
+    if not runs:
+        raise ValueError(f"{first} and {second} share no run at {touches} touches")
+
+    def column(rows: dict, metric: str) -> np.ndarray:
+        return np.array([rows[obj, seed, touches][metric] for obj, seed in runs])
+
+    fa, fb = column(a, "fscore_1pct"), column(b, "fscore_1pct")
+    ca, cb = column(a, "chamfer_distance_30k"), column(b, "chamfer_distance_30k")
+    one = np.ones((1, len(runs)))
+    df = float((_weighted_mean(one, fa) - _weighted_mean(one, fb))[0])
+    below = float(100 * (1 - _weighted_mean(one, ca) / _weighted_mean(one, cb))[0])
+    low, high = object_bootstrap(runs, lambda w: _weighted_mean(w, fa) - _weighted_mean(w, fb))
+    low2, high2 = object_bootstrap(runs, lambda w: 100 * (1 - _weighted_mean(w, ca)
+                                                          / _weighted_mean(w, cb)))
+    print(f"{first} against {second}, {len(runs)} runs at {touches} touches: F@1% {df:+.3f} "
+          f"({low:+.3f} to {high:+.3f}); CD30k {below:.1f} % below ({low2:.1f} to {high2:.1f} %)")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figure", type=Path, default=None, help="write the curves here (PNG)")
+    parser.add_argument("--compare", nargs=2, metavar=("FIRST", "SECOND"), default=None,
+                        help="instead: two CSV names of docs/results/ (no .csv) paired by run, "
+                        "at 10 touches, with 95 %% object intervals")
     args = parser.parse_args(argv)
+    if args.compare:
+        try:
+            compare(*args.compare)
+        except (FileNotFoundError, ValueError) as err:
+            print(f"active_touch_table: error: {err}", file=sys.stderr)
+            return 1
+        return 0
     found = [v for v in VARIANTS if all(p.is_file() for s in STRATEGIES for split in SPLITS
                                         for p in _paths(s, split, v))]
     if "" not in found:
