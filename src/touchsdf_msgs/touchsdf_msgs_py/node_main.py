@@ -50,11 +50,11 @@ def spin_node(make_node: Callable[[], object], prog: str, num_threads: int = 2,
     down at once, under worker threads that may still be publishing (their publish then fails,
     and the node counts an error or its thread dies). Here the executor stops first (it starts
     no callback afterwards; rclpy 7.1's shutdown does not wait for one already running in its
-    pool), then the node's optional stop() (worker threads finish what they are
-    doing, the simulator disconnects), and only then the node and rclpy shut down. A stop that
-    takes longer than SHUTDOWN_WATCHDOG_S prints every thread's stack to stderr (the watchdog
-    stays armed through interpreter exit, where a hang would otherwise be silent: this is meant
-    to be the process's last act). Before rclpy.init the service profile is put in place
+    pool), then the node's optional stop() (worker threads finish what they are doing, the
+    simulator disconnects), and only then the node and rclpy shut down. A stop that takes
+    longer than SHUTDOWN_WATCHDOG_S prints every thread's stack to stderr (the watchdog stays
+    armed through interpreter exit, where a hang would otherwise be silent: this is meant to be
+    the process's last act). Before rclpy.init the service profile is put in place
     (use_service_profile).
     """
     import rclpy
