@@ -111,3 +111,28 @@ def test_bag_play_rejects_missing_and_unfinished_bags(ros_graph, tmp_path):
         proc = ros_graph.start("touchsdf_bringup", "bag_play", str(path), expect_exit=True)
         assert proc.popen.wait(60) == 2, proc.log_text()
         assert needle in proc.log_text() and "Traceback" not in proc.log_text(), proc.log_text()
+
+
+def test_bag_play_keeps_best_effort_publishers_for_their_readers(ros_graph):
+    """A driver bag's tactile/pose is best effort: no acknowledgment says its last samples were
+    taken, so bag_play stays --linger seconds after the last one (and none without it)."""
+    import time
+
+    from geometry_msgs.msg import PoseStamped
+    from touchsdf_msgs_py import topics
+
+    bag = Path(__file__).resolve().parents[1] / "bags" / "mug_1003_driver_20touches"
+    poses = ros_graph.collector("/touchsdf/tactile/pose", PoseStamped, topics.BRIDGE_INPUT_QOS)
+    took = {}
+    for linger in ("2.0", "0"):
+        started = time.monotonic()
+        play = ros_graph.start("touchsdf_bringup", "bag_play", str(bag), "--topics",
+                               "/touchsdf/tactile/pose", "--rate", "10", "--linger", linger,
+                               "--wait-for-subscribers", "1", expect_exit=True,
+                               label=f"bag_play_linger_{linger}")
+        ros_graph.wait_until(lambda p=play: not p.alive(), 60, "bag_play to finish")
+        assert play.popen.returncode == 0, play.log_text()
+        took[linger] = time.monotonic() - started
+    assert took["2.0"] - took["0"] > 1.5, (
+        f"bag_play took {took['2.0']:.1f} s with --linger 2 and {took['0']:.1f} s without")
+    poses.wait_for(160, timeout_s=30)  # both plays' 80 poses, the last ones included

@@ -5,7 +5,11 @@
 
 At recorded timing (scaled by --rate), or with --fast as fast as the subscribers take it: each
 message is published and acknowledged by every matched reliable reader before the next. QoS is the
-contract's for known topics, else the one recorded in the bag.
+contract's for known topics, else the one recorded in the bag. At the end reliable readers
+acknowledge the last samples; best-effort ones (a driver's tactile/raw and tactile/pose) cannot,
+so the player stays --linger seconds before its publishers go: a reader still busy taking the
+last samples when they went lost them (seen once: the last touch of a driver bag replayed
+beside two busy evaluate workers never reached the bridge).
 """
 
 from __future__ import annotations
@@ -16,10 +20,12 @@ import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import QoSProfile
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from touchsdf_msgs_py import topics as contract
 
 from touchsdf_bringup.bags import BagError, bag_topics, message_class, read_bag
+
+LINGER_S = 2.0  # best-effort publishers stay this long after the last message (no acks to wait on)
 
 
 def contract_qos(topic: str) -> QoSProfile | None:
@@ -42,9 +48,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--wait-timeout", type=float, default=60.0, help="seconds for that wait")
     parser.add_argument("--ack-timeout", type=float, default=30.0,
                         help="--fast: seconds to wait for readers to acknowledge one message")
+    parser.add_argument("--linger", type=float, default=LINGER_S,
+                        help="seconds to keep best-effort publishers after the last message "
+                        f"(default {LINGER_S})")
     args, ros_args = parser.parse_known_args(argv)
     if args.rate <= 0:
         print("bag_play: error: --rate must be > 0", file=sys.stderr)
+        return 2
+    if args.linger < 0:
+        print("bag_play: error: --linger must be >= 0", file=sys.stderr)
         return 2
     try:
         recorded = bag_topics(args.bag)
@@ -104,10 +116,17 @@ def main(argv: list[str] | None = None) -> int:
                                 f"{args.ack_timeout:.0f} s; going on")
             if not args.loop or not rclpy.ok():
                 break
-        # Let reliable readers take the last samples before the publishers disappear.
+        # Let reliable readers take the last samples before the publishers disappear, and give
+        # best-effort ones (which acknowledge nothing) --linger seconds to do the same.
+        best_effort = False
         for publisher in publishers.values():
-            if rclpy.ok():
+            if publisher.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT:
+                best_effort = True
+            elif rclpy.ok():
                 publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=args.ack_timeout))
+        linger_until = time.monotonic() + (args.linger if best_effort else 0.0)
+        while rclpy.ok() and time.monotonic() < linger_until:
+            time.sleep(0.05)
         if rclpy.ok():
             log.info(f"played {sent} message(s)")
         else:  # the node's logger would publish to /rosout on a context that is gone
