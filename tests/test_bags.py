@@ -115,24 +115,36 @@ def test_bag_play_rejects_missing_and_unfinished_bags(ros_graph, tmp_path):
 
 def test_bag_play_keeps_best_effort_publishers_for_their_readers(ros_graph):
     """A driver bag's tactile/pose is best effort: no acknowledgment says its last samples were
-    taken, so bag_play stays --linger seconds after the last one (and none without it)."""
+    taken, so bag_play stays --linger seconds after the last one (none with --linger 0), and the
+    last pose reaches a reader. (Best effort may lose any sample, the first ones after matching
+    most often; what the linger is for is the last.)"""
+    import re
     import time
 
     from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import deserialize_message
+    from touchsdf_bringup.bags import read_bag
     from touchsdf_msgs_py import topics
 
+    topic = "/touchsdf/tactile/pose"
     bag = Path(__file__).resolve().parents[1] / "bags" / "mug_1003_driver_20touches"
-    poses = ros_graph.collector("/touchsdf/tactile/pose", PoseStamped, topics.BRIDGE_INPUT_QOS)
-    took = {}
+    last = deserialize_message(list(read_bag(bag, [topic]))[-1].raw, PoseStamped).header.stamp
+    poses = ros_graph.collector(topic, PoseStamped, topics.BRIDGE_INPUT_QOS)
     for linger in ("2.0", "0"):
-        started = time.monotonic()
-        play = ros_graph.start("touchsdf_bringup", "bag_play", str(bag), "--topics",
-                               "/touchsdf/tactile/pose", "--rate", "10", "--linger", linger,
-                               "--wait-for-subscribers", "1", expect_exit=True,
-                               label=f"bag_play_linger_{linger}")
+        play = ros_graph.start("touchsdf_bringup", "bag_play", str(bag), "--topics", topic,
+                               "--rate", "10", "--linger", linger, "--wait-for-subscribers", "1",
+                               expect_exit=True, label=f"bag_play_linger_{linger}")
         ros_graph.wait_until(lambda p=play: not p.alive(), 60, "bag_play to finish")
-        assert play.popen.returncode == 0, play.log_text()
-        took[linger] = time.monotonic() - started
-    assert took["2.0"] - took["0"] > 1.5, (
-        f"bag_play took {took['2.0']:.1f} s with --linger 2 and {took['0']:.1f} s without")
-    poses.wait_for(160, timeout_s=30)  # both plays' 80 poses, the last ones included
+        ended = time.time()  # the log's stamps are system time too
+        log = play.log_text()
+        assert play.popen.returncode == 0, log
+        played = re.search(r"\[(\d+\.\d+)\] \[bag_play\]: played 80 message", log)
+        assert played, f"bag_play should have played the 80 poses:\n{log}"
+        if linger == "0":
+            assert "staying" not in log, log
+            continue
+        assert "staying 2.0 s for the best-effort readers" in log, log
+        assert ended - float(played.group(1)) >= 1.9, (
+            f"bag_play ended {ended - float(played.group(1)):.2f} s after its last message:\n{log}")
+        ros_graph.wait_until(lambda: any(m.header.stamp == last for m in poses.messages), 10,
+                             "the bag's last pose")

@@ -124,11 +124,13 @@ def main(argv: list[str] | None = None) -> int:
                 best_effort = True
             elif rclpy.ok():
                 publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=args.ack_timeout))
-        linger_until = time.monotonic() + (args.linger if best_effort else 0.0)
-        while rclpy.ok() and time.monotonic() < linger_until:
-            time.sleep(0.05)
         if rclpy.ok():
             log.info(f"played {sent} message(s)")
+            if best_effort and args.linger > 0:  # a signal ends the wait (the context goes)
+                log.info(f"staying {args.linger:.1f} s for the best-effort readers")
+                linger_until = time.monotonic() + args.linger
+                while rclpy.ok() and time.monotonic() < linger_until:
+                    time.sleep(0.05)
         else:  # the node's logger would publish to /rosout on a context that is gone
             print(f"bag_play: interrupted after {sent} message(s)", file=sys.stderr, flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
