@@ -8,7 +8,8 @@ Reads active_<strategy>_<split><variant>.csv (evaluate --strategy random|active 
 at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" active candidates
 1 cm from the touches as shipped until session 23 and "_4cm" 4 cm (both beside the shipped
 random runs), "_seed1" and "_seed2" the shipped prior and fit on seeds 1 and 2, "_seeds0-2"
-seeds 0-2 together, "_before"
+seeds 0-2 together, "_1005-1008" 24 more procedural objects on which no active-touch choice
+was made and "_1000-1008" those with the first 12 (procedural only), "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -40,14 +41,22 @@ VARIANTS = {"": "shipped prior and fit",
             "_seeds0-2": "shipped prior and fit, seeds 0, 1 and 2",
             "_1cm": "1 cm spacing (shipped before session 23)",
             "_4cm": "4 cm spacing (not shipped)",
-            "_before": "procedural prior, warm chain (shipped before)"}
+            "_before": "procedural prior, warm chain (shipped before)",
+            "_1005-1008": "shipped, instances 1005-1008",
+            "_1000-1008": "shipped, instances 1000-1001 + 1005-1008"}
+# a variant run on some object sets only (there are no more real test meshes)
+SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": ""}
 # a variant that is the runs of other variants together (one configuration, several seeds)
-COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2")}
+COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008")}
 STRATEGIES = ("random", "active")
 BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10000, 0
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
+
+
+def _splits(variant: str) -> tuple[str, ...]:
+    return SPLITS_OF.get(variant, tuple(SPLITS))
 
 
 def _paths(strategy: str, split: str, variant: str) -> list[Path]:
@@ -203,15 +212,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"active_touch_table: error: {err}", file=sys.stderr)
             return 1
         return 0
-    found = [v for v in VARIANTS if all(p.is_file() for s in STRATEGIES for split in SPLITS
+    found = [v for v in VARIANTS if all(p.is_file() for s in STRATEGIES for split in _splits(v)
                                         for p in _paths(s, split, v))]
     if "" not in found:
         print(f"active_touch_table: error: {RESULTS}/active_*.csv missing (run ONLY=active "
               "tools/regenerate_results.sh)", file=sys.stderr)
         return 1
-    every = {v: {split: load(split, v) for split in SPLITS} for v in found}
+    every = {v: {split: load(split, v) for split in _splits(v)} for v in found}
     for variant, per_split in every.items():
-        for split, label in SPLITS.items():
+        for split in per_split:
+            label = SPLITS[split]
             report(per_split[split], f"{label}, {VARIANTS[variant]}")
     if args.figure:
         import matplotlib
@@ -222,6 +232,10 @@ def main(argv: list[str] | None = None) -> int:
         fig, axes = plt.subplots(len(every), 4, figsize=(16, 3.6 * len(every)), squeeze=False)
         for row, (variant, per_split) in enumerate(every.items()):
             for i, (split, label) in enumerate(SPLITS.items()):
+                if split not in per_split:
+                    for j in range(len(METRICS)):
+                        axes[row, 2 * i + j].axis("off")
+                    continue
                 for j, (metric, name) in enumerate(METRICS.items()):
                     ax = axes[row, 2 * i + j]
                     for strategy, style in zip(STRATEGIES, ("o--", "s-"), strict=True):

@@ -198,6 +198,14 @@ for strategy in random active; do
       "docs/results/active_${strategy}_real_test$tag.csv"
   done
 done
+# 24 more procedural objects for the same comparison (instances 1005-1008, seed 0; no active-touch
+# choice was made on them): tools/active_touch_table.py's _1005-1008 and, with 1000-1001, _1000-1008
+for strategy in random active; do
+  timed "active_${strategy}_unseen_1005-1008" evaluate --instances 1005-1008 --seeds 0 \
+    --strategy $strategy $ACTIVE --output "runs/active/${strategy}_unseen_1005-1008"
+  keep "runs/active/${strategy}_unseen_1005-1008/results.csv" \
+    "docs/results/active_${strategy}_unseen_1005-1008.csv"
+done
 # An active-touch configuration on one seed, both object sets, beside the shipped random runs of
 # that seed (tools/active_touch_table.py's variant _NAME): steps active_NAME_SPLIT[_seedN], rows
 # results/active_active_SPLIT_NAME[_seedN].csv, runs in runs/active/DIR_SPLIT[_seedN]
