@@ -68,6 +68,14 @@ def _paths(strategy: str, split: str, variant: str) -> list[Path]:
     return [RESULTS / f"active_{strategy}_{split}{variant}.csv"]
 
 
+def _read(path: Path) -> dict[tuple, dict[str, float]]:
+    """(object, seed, touches) -> metric values of one results CSV (NaN for an empty value)."""
+    with open(path) as fh:
+        return {(row["object"], row["seed"], int(row["touches"])):
+                {k: float(row[k]) if row[k] not in ("", "None") else math.nan for k in METRICS}
+                for row in csv.DictReader(fh)}
+
+
 def load(split: str, variant: str = "") -> dict[str, dict[tuple, dict[int, dict[str, float]]]]:
     """strategy -> (object, seed) -> touches -> metric values (runs both strategies have)."""
     data: dict = {}
@@ -77,11 +85,8 @@ def load(split: str, variant: str = "") -> dict[str, dict[tuple, dict[int, dict[
             if not path.is_file():
                 raise FileNotFoundError(f"{path} missing (run ONLY=active "
                                         "tools/regenerate_results.sh)")
-            with open(path) as fh:
-                for row in csv.DictReader(fh):
-                    table[row["object"], row["seed"]][int(row["touches"])] = {
-                        k: float(row[k]) if row[k] not in ("", "None") else math.nan
-                        for k in METRICS}
+            for (obj, seed, touches), values in _read(path).items():
+                table[obj, seed][touches] = values
         data[strategy] = table
     common = set.intersection(*(set(t) for t in data.values()))
     return {s: {o: t for o, t in data[s].items() if o in common} for s in STRATEGIES}
@@ -169,10 +174,7 @@ def _rows(name: str) -> dict[tuple, dict[str, float]]:
     path = RESULTS / f"{name}.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path} missing")
-    with open(path) as fh:
-        return {(row["object"], row["seed"], int(row["touches"])):
-                {k: float(row[k]) if row[k] not in ("", "None") else math.nan for k in METRICS}
-                for row in csv.DictReader(fh)}
+    return _read(path)
 
 
 def compare(first: str, second: str, touches: int = 10) -> None:
