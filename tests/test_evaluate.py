@@ -75,6 +75,37 @@ def test_reconstruct_object_on_a_mesh_file_of_any_size_and_placement(tmp_path, f
     mesh = trimesh.load(out / "mesh.obj", process=False)
     centre = (mesh.bounds[0] + mesh.bounds[1]) / 2
     assert np.linalg.norm(centre - offset) < 0.5 * size, "mesh.obj must be in the input's frame"
+    touches = np.load(out / "touches.npz")
+    assert touches["sensor_pose_world"].shape == (3, 4, 4)
+    assert not touches["suggested"].any(), "random touches are never suggestions"
+    assert set(touches["touch_of_point"]) == {0, 1, 2}
+    from scipy.spatial import cKDTree
+
+    surface = trimesh.Trimesh(obj.vertices * size + offset, obj.faces).sample(200000)
+    on_surface = cKDTree(surface).query(touches["points"])[0]
+    assert np.median(on_surface) < 0.01 * size, (
+        f"touched points should lie on the input mesh (median {np.median(on_surface):.4f} m off)")
+
+
+def test_reconstruct_object_keeps_which_touches_were_suggested(tmp_path, fast_recon_config):
+    """touches.npz says where each touch went and whether recon suggested it: the first touch
+    is random (nothing is fitted yet), later ones mostly suggestions (every 3rd random)."""
+    import numpy as np
+
+    out = tmp_path / "active"
+    done = subprocess.run([tool("reconstruct_object"), "--object", "bowl:1000", "--touches", "5",
+                           "--seed", "0", "--output", str(out), "--mode", "analytic",
+                           "--strategy", "active", "--recon-config", str(fast_recon_config)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    touches = np.load(out / "touches.npz")
+    suggested = touches["suggested"]
+    assert len(suggested) == metrics["touches_used"] == 5
+    assert not suggested[0], "the first touch comes before any fit: a random target"
+    assert 1 <= suggested.sum() <= metrics["active_suggested"], (
+        f"{suggested.tolist()} against {metrics['active_suggested']} suggestions touched")
+    assert len(touches["points"]) == len(touches["touch_of_point"])
 
 
 def test_reconstruct_object_bad_input_exits_with_one_line(tmp_path):

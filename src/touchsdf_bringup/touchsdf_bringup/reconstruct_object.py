@@ -5,7 +5,11 @@
 Touches the object with the simulated arm (SimSession), turns each contact into a patch
 (PatchPredictor, as perception_node), fits and meshes (Reconstructor, as recon_node), and writes
 DIR/metrics.json and DIR/mesh.obj (in the input mesh's own frame: a mesh file of any size or
-placement is normalised for the model and the result mapped back), plus mesh_normalised.obj.
+placement is normalised for the model and the result mapped back), plus mesh_normalised.obj and
+DIR/touches.npz: where each touch went and how it was chosen (`points` in mesh.obj's frame,
+`points_normalised` in mesh_normalised.obj's, `touch_of_point` the touch each point belongs to,
+`suggested` whether the touch was recon's suggestion or a random target, `sensor_pose_world` the
+sensor pose of each touch in the simulator's world, 4x4, metres).
 Metrics are in the normalised object frame (DESIGN.md): CD with 2048, 10000 and 30000 samples, each
 beside its floor (two samplings of the true surface), and F-scores at 1 % and 2 % (30000 samples).
 ``--rotation AXIS:DEG`` turns the object about its normalised frame while the reconstruction still
@@ -57,6 +61,9 @@ class RunResult:
     patches_normalised: list[np.ndarray] = field(default_factory=list)
     # 4x4 normalised frame -> the input mesh file's own frame (identity for other specs)
     to_source: np.ndarray = field(default_factory=lambda: np.eye(4))
+    # per kept touch, in touch order: a suggestion (True) or a random target; its sensor pose
+    touch_suggested: list[bool] = field(default_factory=list)
+    sensor_poses_world: list[np.ndarray] = field(default_factory=list)
 
 
 def parse_rotation(text: str) -> tuple[str, float] | None:
@@ -177,6 +184,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                 recon.fit()
                 times["fit_s"] += time.perf_counter() - t0
             contact = None
+            suggested = False
             if strategy == "active" and recon.latent is not None and not session.wants_random():
                 suggestion = recon.suggest_touches(session.touch_config.guided_max_tries)
                 times["decision_s"] += suggestion.time_s
@@ -187,6 +195,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                 for key, count in reasons.items():
                     skipped[f"suggested: {key}"] = skipped.get(f"suggested: {key}", 0) + count
                 active["suggested" if contact is not None else "fallback_random"] += 1
+                suggested = contact is not None
             if contact is None:
                 t0 = time.perf_counter()
                 contact = session.touch()
@@ -208,6 +217,8 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                 skipped[str(err)[:40]] = skipped.get(str(err)[:40], 0) + 1
                 continue
             result.patches_world.append(patch.points_world)
+            result.touch_suggested.append(suggested)
+            result.sensor_poses_world.append(np.asarray(contact.sensor_pose, dtype=float))
             bar.update(1)
             if len(recon.patches) in wanted:
                 t0 = time.perf_counter()
@@ -364,6 +375,15 @@ def write_outputs(result: RunResult, output: Path) -> None:
         to_source = result.to_source
         write_mesh(output / "mesh.obj", vertices @ to_source[:3, :3].T + to_source[:3, 3], faces)
         write_mesh(output / "mesh_normalised.obj", vertices, faces)
+    if result.patches_normalised and len(result.patches_normalised) == len(result.touch_suggested):
+        points = np.concatenate(result.patches_normalised)
+        np.savez_compressed(
+            output / "touches.npz", points_normalised=points,
+            points=points @ result.to_source[:3, :3].T + result.to_source[:3, 3],
+            touch_of_point=np.repeat(np.arange(len(result.patches_normalised)),
+                                     [len(p) for p in result.patches_normalised]),
+            suggested=np.array(result.touch_suggested, dtype=bool),
+            sensor_pose_world=np.stack(result.sensor_poses_world))
     # written last: its presence means the run is complete
     atomic_write_text(output / "metrics.json",
                       json.dumps(_jsonable(result.metrics), indent=1) + "\n")
