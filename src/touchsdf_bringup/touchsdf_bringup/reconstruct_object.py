@@ -366,20 +366,24 @@ def baseline_metrics(recon, truth, seed: int) -> dict:
     return out
 
 
+def _in_source_frame(result: RunResult, points: np.ndarray) -> np.ndarray:
+    """Points of the normalised frame in the input mesh file's own frame (mesh.obj's)."""
+    return points @ result.to_source[:3, :3].T + result.to_source[:3, 3]
+
+
 def write_outputs(result: RunResult, output: Path) -> None:
     from touchsdf_recon.meshing import write_mesh
 
     output.mkdir(parents=True, exist_ok=True)
     vertices, faces = result.mesh_normalised
     if len(faces):
-        to_source = result.to_source
-        write_mesh(output / "mesh.obj", vertices @ to_source[:3, :3].T + to_source[:3, 3], faces)
+        write_mesh(output / "mesh.obj", _in_source_frame(result, vertices), faces)
         write_mesh(output / "mesh_normalised.obj", vertices, faces)
     if result.patches_normalised and len(result.patches_normalised) == len(result.touch_suggested):
         points = np.concatenate(result.patches_normalised)
         np.savez_compressed(
             output / "touches.npz", points_normalised=points,
-            points=points @ result.to_source[:3, :3].T + result.to_source[:3, 3],
+            points=_in_source_frame(result, points),
             touch_of_point=np.repeat(np.arange(len(result.patches_normalised)),
                                      [len(p) for p in result.patches_normalised]),
             suggested=np.array(result.touch_suggested, dtype=bool),
