@@ -253,6 +253,39 @@ def test_surface_variance_prefers_a_touch_that_pins_the_whole_surface() -> None:
                      dataclasses.replace(config, objective="surface_variance"), 0.2)
 
 
+def test_the_uniform_control_orders_the_same_candidates_at_random() -> None:
+    """objective "uniform" keeps exactly the candidates the information ranking keeps (the same
+    edge filter) in an order drawn from the rng: two rngs of one seed agree, another seed
+    differs, and the best of the information ranking is not systematically first."""
+    decoder, z = RadiusAndBump(), torch.zeros(2)
+    prec = torch.diag(torch.tensor([1 / 0.02**2, 1 / 0.05**2], dtype=torch.float64))
+    config = ActiveTouchConfig(proposal_points=4000, patch_radius_m=0.002, noise_std_m=0.001)
+    points, normals = surface_proposals(decoder, z, config, np.random.default_rng(0))
+    informed = rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals, config, 0.2)
+    uniform = dataclasses.replace(config, objective="uniform")
+
+    def ranked(seed: int):
+        return rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals, uniform, 0.2,
+                            rng=np.random.default_rng(seed))
+
+    first, again, other = ranked(1), ranked(1), ranked(2)
+    assert len(first.points) == len(informed.points) > 100, (
+        f"uniform kept {len(first.points)} candidates, the information ranking "
+        f"{len(informed.points)}")
+    def rows(p: np.ndarray) -> np.ndarray:
+        return p[np.lexsort(p.T)]
+
+    assert np.array_equal(rows(first.points), rows(informed.points)), (
+        "uniform should rank the same candidates as the information ranking")
+    assert np.array_equal(first.points, again.points), "one seed should give one order"
+    assert not np.array_equal(first.points, other.points), "another seed should reorder"
+    assert np.all(np.diff(first.scores) <= 0) and 0 <= first.scores.min() <= first.scores.max() < 1
+    bump_share = np.mean(first.points[:20, 0] / 0.5 > 0.97)
+    assert bump_share < 0.5, f"{bump_share:.0%} of uniform's first 20 lie on the bump"
+    with pytest.raises(ValueError, match="rng"):
+        rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals, uniform, 0.2)
+
+
 def test_config_refuses_nonsense() -> None:
     for bad in ({"candidates": 0}, {"patch_points": 1}, {"noise_std_m": 0.0},
                 {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0},

@@ -9,7 +9,8 @@ at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" activ
 1 cm from the touches as shipped until session 23 and "_4cm" 4 cm (both beside the shipped
 random runs), "_seed1" and "_seed2" the shipped prior and fit on seeds 1 and 2, "_seeds0-2"
 seeds 0-2 together, "_1005-1008" 24 more procedural objects on which no active-touch choice
-was made and "_1000-1008" those with the first 12 (procedural only), "_before"
+was made and "_1000-1008" those with the first 12 (procedural only), "_uniform*" the control
+(active's candidates in a random order, ablations/recon_active_uniform.yaml), "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -43,13 +44,18 @@ VARIANTS = {"": "shipped prior and fit",
             "_4cm": "4 cm spacing (not shipped)",
             "_before": "procedural prior, warm chain (shipped before)",
             "_1005-1008": "shipped, instances 1005-1008",
-            "_1000-1008": "shipped, instances 1000-1001 + 1005-1008"}
+            "_1000-1008": "shipped, instances 1000-1001 + 1005-1008",
+            "_uniform": "control: the same candidates in a random order",
+            "_uniform_1005-1008": "control: random order, instances 1005-1008",
+            "_uniform_1000-1008": "control: random order, instances 1000-1001 + 1005-1008"}
 # a variant run on some object sets only (there are no more real test meshes)
-SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",)}
+SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",),
+             "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
-RANDOM_OF = {"_1cm": "", "_4cm": ""}
+RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008"}
 # a variant that is the runs of other variants together (one configuration, several seeds)
-COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008")}
+COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008"),
+            "_uniform_1000-1008": ("_uniform", "_uniform_1005-1008")}
 STRATEGIES = ("random", "active")
 BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10000, 0
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}

@@ -140,7 +140,8 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   objective: information   # what a touch is worth: information, the expected information of its
                            # patch about the code (nats), or surface_variance, the surface
                            # variance it is expected to remove, averaged over the predicted
-                           # surface (mm^2; a code direction counts by how much surface it moves)
+                           # surface (mm^2; a code direction counts by how much surface it moves),
+                           # or uniform, the same candidates in a random order (a control)
   variance_points: 1024    # surface samples that average (surface_variance)
   seed: 0
 

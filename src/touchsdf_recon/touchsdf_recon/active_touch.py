@@ -17,7 +17,8 @@ information of observing its patch (a disc of ``patch_radius_m`` in its tangent 
 0.5 logdet(I + G Sigma G^T / noise^2) nats, so a patch of points that all say the same thing
 counts once; or (``objective: surface_variance``, not shipped) the variance of the surface
 position it is expected to remove, averaged over the whole predicted surface
-(surface_variance_removed), so that a code direction counts by how much surface it moves.
+(surface_variance_removed), so that a code direction counts by how much surface it moves; or
+(``objective: uniform``, a control) none: the same candidates in a random order.
 Reachability is the robot's to judge; here only what any arm on a table needs: above the
 table, not approached from below, not on a touched patch, and a press that fits the predicted
 shape (approachable()).
@@ -36,7 +37,9 @@ from scipy.spatial import cKDTree
 from touchsdf_common.tactip import TacTipGeometry
 
 # ActiveTouchConfig.objective -> the unit of its scores
-OBJECTIVE_UNITS = {"information": "nats", "surface_variance": "mm^2"}
+# "uniform": a random order of the same candidates, its scores the random keys (a control: what
+# the scoring adds over touching the predicted surface blindly)
+OBJECTIVE_UNITS = {"information": "nats", "surface_variance": "mm^2", "uniform": "random key"}
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,10 @@ class ActiveTouchConfig:
     # patch about the code (nats; D-optimal: every uncertain direction of the code alike), or
     # "surface_variance", the expected fall of the surface's variance averaged over the whole
     # predicted surface (mm^2; V-optimal: a code direction counts by how much surface it moves,
-    # which is what the F-score and the CD measure), over variance_points surface samples.
+    # which is what the F-score and the CD measure), over variance_points surface samples; or
+    # "uniform", the same candidates in a random order (a control, not an objective: it tells
+    # what the scoring adds over a blind choice; the simulator's random touches instead sample
+    # the true surface, which no real robot knows)
     objective: str = "information"
     variance_points: int = 1024
     seed: int = 0
@@ -292,7 +298,8 @@ def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: tor
                  data_points: np.ndarray, points: np.ndarray, normals: np.ndarray,
                  config: ActiveTouchConfig, scale_m: float, levels: np.ndarray | None = None,
                  sigma: torch.Tensor | None = None, bonus: np.ndarray | None = None,
-                 surface_points: np.ndarray | None = None) -> TouchCandidates:
+                 surface_points: np.ndarray | None = None,
+                 rng: np.random.Generator | None = None) -> TouchCandidates:
     """Score candidate points by what touching there is worth (``config.objective``).
 
     ``data_points`` (N, 3): surface samples already observed (the fit's); ``points``/``normals``:
@@ -304,10 +311,13 @@ def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: tor
     predicted surface, which objective "surface_variance" averages over (required there). A
     candidate where the predicted level set curves away from the tangent disc of the patch by
     more than ``max_patch_deviation_m`` is dropped: a rim or an edge gives a grazing contact,
-    not a patch. Returns the rest best first."""
+    not a patch. ``rng`` draws the order of objective "uniform" (required there). Returns the
+    rest best first."""
     noise = config.noise_std_m / scale_m
     if config.objective == "surface_variance" and surface_points is None:
         raise ValueError("objective 'surface_variance' needs the surface_points it averages over")
+    if config.objective == "uniform" and rng is None:
+        raise ValueError("objective 'uniform' needs the rng that draws its order")
     if sigma is None:
         sigma = code_posterior(decoder, latent, prior_prec, data_points, config, scale_m)
     if not len(points):
@@ -322,7 +332,9 @@ def rank_touches(decoder: torch.nn.Module, latent: torch.Tensor, prior_prec: tor
     G = G.reshape(len(points), m, -1)[torch.as_tensor(flat)]
     points, normals, levels = points[flat], normals[flat], levels[flat]
     variance = ((G[:, 0] @ sigma) * G[:, 0]).sum(dim=1).clamp_min(0.0).numpy()
-    if config.objective == "surface_variance":
+    if config.objective == "uniform":
+        scores = rng.random(len(points))
+    elif config.objective == "surface_variance":
         _, surface_G = _displacement_rows(decoder, latent, surface_points)
         scores = (surface_variance_removed(G, sigma, surface_G, noise)
                   * (1000.0 * scale_m) ** 2).numpy()  # normalised^2 -> mm^2

@@ -119,7 +119,7 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
             recon.fit_config.clamp)
     ranked: TouchCandidates = rank_touches(
         recon.decoder, recon.latent, recon.prior_precision(), observed, points, normals, cfg,
-        scale, levels=levels, sigma=sigma, bonus=bonus, surface_points=surface)
+        scale, levels=levels, sigma=sigma, bonus=bonus, surface_points=surface, rng=rng)
     top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
                      cfg.suggestion_spacing_m)
     # a free-space target's press must reach the predicted surface behind it (3 std: the sim's
