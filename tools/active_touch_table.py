@@ -47,15 +47,22 @@ VARIANTS = {"": "shipped prior and fit",
             "_1000-1008": "shipped, instances 1000-1001 + 1005-1008",
             "_uniform": "control: the same candidates in a random order",
             "_uniform_1005-1008": "control: random order, instances 1005-1008",
-            "_uniform_1000-1008": "control: random order, instances 1000-1001 + 1005-1008"}
+            "_uniform_1000-1008": "control: random order, instances 1000-1001 + 1005-1008",
+            "_proposals8x": "8x the proposal points (not shipped)",
+            "_proposals8x_1005-1008": "8x the proposal points, instances 1005-1008",
+            "_proposals8x_1000-1008": "8x the proposal points, instances 1000-1001 + 1005-1008"}
 # a variant run on some object sets only (there are no more real test meshes)
 SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",),
-             "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",)}
+             "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",),
+             "_proposals8x": ("unseen",), "_proposals8x_1005-1008": ("unseen",),
+             "_proposals8x_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
-RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008"}
+RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008",
+             "_proposals8x": "", "_proposals8x_1005-1008": "_1005-1008"}
 # a variant that is the runs of other variants together (one configuration, several seeds)
 COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008"),
-            "_uniform_1000-1008": ("_uniform", "_uniform_1005-1008")}
+            "_uniform_1000-1008": ("_uniform", "_uniform_1005-1008"),
+            "_proposals8x_1000-1008": ("_proposals8x", "_proposals8x_1005-1008")}
 STRATEGIES = ("random", "active")
 BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10000, 0
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
