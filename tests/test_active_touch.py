@@ -286,12 +286,30 @@ def test_the_uniform_control_orders_the_same_candidates_at_random() -> None:
         rank_touches(decoder, z, prec, np.zeros((0, 3)), points, normals, uniform, 0.2)
 
 
+def test_a_smaller_proposal_box_puts_more_proposals_on_the_surface() -> None:
+    """The same number of box points drawn from [-0.6, 0.6]^3 instead of [-1, 1]^3 (a shape of
+    diagonal 1 lies within +-0.5) lands several times more of them on the predicted surface,
+    and all of them still on it."""
+    decoder, z = RadiusAndBump(), torch.zeros(2)
+    config = ActiveTouchConfig(proposal_points=4000)
+    wide, _ = surface_proposals(decoder, z, config, np.random.default_rng(0))
+    tight, normals = surface_proposals(
+        decoder, z, dataclasses.replace(config, proposal_half_width=0.6),
+        np.random.default_rng(0))
+    assert len(tight) > 2.5 * len(wide), (
+        f"{len(tight)} proposals from the tight box, {len(wide)} from the decoder's")
+    radius = np.linalg.norm(tight, axis=1)
+    assert np.abs(radius - 0.5).max() < 0.05, "proposals should lie on the sphere"
+    assert np.allclose((normals * tight).sum(1) / radius, 1.0, atol=0.05)
+
+
 def test_config_refuses_nonsense() -> None:
     for bad in ({"candidates": 0}, {"patch_points": 1}, {"noise_std_m": 0.0},
                 {"prior_shrinkage": 2.0}, {"min_normal_z": -3.0},
                 {"free_space_candidates": -1}, {"free_space_z": 0.0},
                 {"committee_weight": -1.0}, {"committee_loss_ratio": 0.5},
                 {"committee_points": 0}, {"objective": "entropy"}, {"variance_points": 0},
+                {"proposal_half_width": 0.0}, {"proposal_half_width": 1.5},
                 {"objective": "surface_variance", "committee_weight": 1.0}):
         with pytest.raises(ValueError):
             ActiveTouchConfig(**bad)
@@ -356,6 +374,44 @@ def test_touch_suggested_tries_the_next_target_and_counts_why(mug_session) -> No
     none, reasons = mug_session.touch_suggested(below[None], np.array([[0.0, 0.0, 1.0]]),
                                                 np.array([0.001]))
     assert none is None and sum(reasons.values()) == 1
+
+
+def test_targets_the_arm_model_refuses_cost_no_press(mug_session) -> None:
+    """guided_max_tries counts presses: a target below the table (refused by the arm model,
+    no motion) is passed over, a press that finds nothing is a try, and the candidates end at
+    guided_max_candidates."""
+    good = _outward_touch(mug_session)
+    below = np.array([0.4, 0.0, -0.05])
+    above = np.array([*good.target_point[:2], 0.35])  # free space high above the mug
+    up = np.array([0.0, 0.0, 1.0])
+    shipped = mug_session.touch_config
+    try:
+        mug_session.touch_config = dataclasses.replace(shipped, guided_max_tries=1,
+                                                       guided_max_candidates=4)
+        result, reasons = mug_session.touch_suggested(
+            np.stack([below, below, good.target_point]), np.stack([up, up, good.target_normal]),
+            np.full(3, 0.001))
+        assert result is not None and result.ok, (
+            f"two refusals by the arm model should not use up the one press: {reasons}")
+        assert reasons == {"sensor would go below the support plane": 2}, reasons
+        result, reasons = mug_session.touch_suggested(
+            np.stack([above, good.target_point]), np.stack([up, good.target_normal]),
+            np.full(2, 0.001))
+        assert result is None and sum(reasons.values()) == 1, (
+            f"the missed press should have been the one try: {reasons}")
+        assert not set(reasons) & {"sensor would go below the support plane",
+                                   "unreachable by IK"}, reasons
+        mug_session.touch_config = dataclasses.replace(shipped, guided_max_tries=1,
+                                                       guided_max_candidates=2)
+        result, reasons = mug_session.touch_suggested(
+            np.stack([below, below, good.target_point]), np.stack([up, up, good.target_normal]),
+            np.full(3, 0.001))
+        assert result is None and sum(reasons.values()) == 2, (
+            f"only guided_max_candidates targets should be considered: {reasons}")
+    finally:
+        mug_session.touch_config = shipped
+    with pytest.raises(ValueError, match="guided_max_candidates"):
+        dataclasses.replace(shipped, guided_max_tries=8, guided_max_candidates=4)
 
 
 def test_suggestions_respect_the_table_and_the_touched_patches(mug_session) -> None:

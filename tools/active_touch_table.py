@@ -10,7 +10,9 @@ at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" activ
 random runs), "_seed1" and "_seed2" the shipped prior and fit on seeds 1 and 2, "_seeds0-2"
 seeds 0-2 together, "_1005-1008" 24 more procedural objects on which no active-touch choice
 was made and "_1000-1008" those with the first 12 (procedural only), "_uniform*" the control
-(active's candidates in a random order, ablations/recon_active_uniform.yaml), "_before"
+(active's candidates in a random order, ablations/recon_active_uniform.yaml), "_pool*" a 5x
+candidate pool with 64 targets considered per touch (recon_active_pool.yaml with
+touch_active_reach.yaml), "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -48,21 +50,21 @@ VARIANTS = {"": "shipped prior and fit",
             "_uniform": "control: the same candidates in a random order",
             "_uniform_1005-1008": "control: random order, instances 1005-1008",
             "_uniform_1000-1008": "control: random order, instances 1000-1001 + 1005-1008",
-            "_proposals8x": "8x the proposal points (not shipped)",
-            "_proposals8x_1005-1008": "8x the proposal points, instances 1005-1008",
-            "_proposals8x_1000-1008": "8x the proposal points, instances 1000-1001 + 1005-1008"}
+            "_pool": "a 5x pool, 64 targets considered (not shipped)",
+            "_pool_1005-1008": "5x pool, 64 targets, instances 1005-1008",
+            "_pool_1000-1008": "5x pool, 64 targets, instances 1000-1001 + 1005-1008"}
 # a variant run on some object sets only (there are no more real test meshes)
 SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",),
              "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",),
-             "_proposals8x": ("unseen",), "_proposals8x_1005-1008": ("unseen",),
-             "_proposals8x_1000-1008": ("unseen",)}
+             "_pool_1005-1008": ("unseen",),
+             "_pool_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008",
-             "_proposals8x": "", "_proposals8x_1005-1008": "_1005-1008"}
+             "_pool": "", "_pool_1005-1008": "_1005-1008"}
 # a variant that is the runs of other variants together (one configuration, several seeds)
 COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008"),
             "_uniform_1000-1008": ("_uniform", "_uniform_1005-1008"),
-            "_proposals8x_1000-1008": ("_proposals8x", "_proposals8x_1005-1008")}
+            "_pool_1000-1008": ("_pool", "_pool_1005-1008")}
 STRATEGIES = ("random", "active")
 BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10000, 0
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}

@@ -228,20 +228,25 @@ active_ablation() {  # NAME: ablations/recon_active_NAME.yaml on seed 0, 1 to 20
 }
 active_ablation 1cm  # candidates 1 cm from every touch, as shipped until session 23 (2.5 cm since)
 active_ablation 4cm  # 4 cm (not shipped)
-active_ablation_1005_1008() {  # NAME: the same on the 24 objects 1005-1008 (variant _NAME_1005-1008)
+active_runs_1005_1008() {  # NAME "EVALUATE OPTIONS": the 24 objects 1005-1008 (variant _NAME_1005-1008)
+  # shellcheck disable=SC2086
   timed "active_$1_unseen_1005-1008" evaluate --instances 1005-1008 --seeds 0 --strategy active \
-    $ACTIVE --recon-config "src/touchsdf_recon/config/ablations/recon_active_$1.yaml" \
-    --output "runs/active/active_$1_unseen_1005-1008"
+    $ACTIVE $2 --output "runs/active/active_$1_unseen_1005-1008"
   keep "runs/active/active_$1_unseen_1005-1008/results.csv" \
     "docs/results/active_active_unseen_$1_1005-1008.csv"
 }
 # The control: active's candidates in a random order (what the scoring adds over a blind choice
 # on the estimate; --strategy random samples the true surface), on all 36 procedural objects
 active_ablation uniform
-active_ablation_1005_1008 uniform
-# 8x the proposal points (the shipped 6000 leave a pool of 2-30 candidates; not shipped)
-active_ablation proposals8x
-active_ablation_1005_1008 proposals8x
+active_runs_1005_1008 uniform \
+  "--recon-config src/touchsdf_recon/config/ablations/recon_active_uniform.yaml"
+# A pool about 5x larger (proposals from [-0.6, 0.6]^3) and 64 targets considered per touch,
+# those the arm model refuses not counted as tries (16 targets, and most decisions fell back to
+# a random touch)
+POOL="--recon-config src/touchsdf_recon/config/ablations/recon_active_pool.yaml \
+  --touch-config src/touchsdf_sim/config/ablations/touch_active_reach.yaml"
+active_runs pool 0 "1 5 10 20" "$POOL" active_pool
+active_runs_1005_1008 pool "$POOL"
 # Active touch with the cold starts held 300 iterations (real test split only; not shipped)
 timed active_cold_min300_real_test evaluate --instances none --real test --strategy active \
   $ACTIVE --recon-config $COLD_MIN300 --output runs/active_real_cold300

@@ -186,7 +186,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
             contact = None
             suggested = False
             if strategy == "active" and recon.latent is not None and not session.wants_random():
-                suggestion = recon.suggest_touches(session.touch_config.guided_max_tries)
+                suggestion = recon.suggest_touches(session.touch_config.guided_max_candidates)
                 times["decision_s"] += suggestion.time_s
                 t0 = time.perf_counter()
                 contact, reasons = session.touch_suggested(

@@ -48,6 +48,9 @@ class ActiveTouchConfig:
 
     candidates: int = 768  # surface points scored per decision
     proposal_points: int = 6000  # random box points projected onto the predicted surface
+    # half the side of that box (normalised units): the decoder's shapes have a bounding-box
+    # diagonal of 1, so they lie within +-0.5; of [-1, 1]^3 only about 2 % is near a surface
+    proposal_half_width: float = 1.0
     projection_steps: int = 3  # Newton steps x <- x - sdf grad / |grad|^2
     near_surface: float = 0.1  # proposals with |sdf| above this are dropped before projecting
     on_surface: float = 0.01  # ... and after projecting (normalised units)
@@ -106,7 +109,8 @@ class ActiveTouchConfig:
         if self.patch_points < 2:
             raise ValueError("active_touch.patch_points must be >= 2 (a centre and a ring)")
         for name in ("near_surface", "on_surface", "noise_std_m", "patch_radius_m",
-                     "max_patch_deviation_m", "suggestion_spacing_m", "approach_clearance"):
+                     "max_patch_deviation_m", "suggestion_spacing_m", "approach_clearance",
+                     "proposal_half_width"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"active_touch.{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.prior_shrinkage <= 1:
@@ -129,6 +133,9 @@ class ActiveTouchConfig:
         if self.objective != "information" and self.committee_weight > 0:
             raise ValueError("active_touch.committee_weight adds nats: it needs objective "
                              "'information'")
+        if self.proposal_half_width > 1.0:
+            raise ValueError("active_touch.proposal_half_width must be <= 1 (the decoder's box), "
+                             f"got {self.proposal_half_width}")
         if self.projection_steps < 0 or self.min_separation_m < 0:
             raise ValueError("active_touch.projection_steps and min_separation_m "
                              "must be >= 0")
@@ -194,8 +201,10 @@ def posterior_covariance(prior_prec: torch.Tensor, data_jacobian: np.ndarray,
 
 def _box_points(decoder: torch.nn.Module, latent: torch.Tensor, config: ActiveTouchConfig,
                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """``proposal_points`` uniform points in the box and the predicted SDF there (forward only)."""
-    pts = rng.uniform(-1.0, 1.0, size=(config.proposal_points, 3)).astype(np.float32)
+    """``proposal_points`` uniform points in the box of ``proposal_half_width`` and the
+    predicted SDF there (forward only)."""
+    w = config.proposal_half_width
+    pts = rng.uniform(-w, w, size=(config.proposal_points, 3)).astype(np.float32)
     with torch.no_grad():
         return pts, decoder(torch.as_tensor(pts), latent.detach().float()).numpy()
 

@@ -185,13 +185,18 @@ class SimSession:
 
     def touch_suggested(self, points: np.ndarray, normals: np.ndarray, surface_std_m: np.ndarray
                         ) -> tuple[TouchResult | None, dict[str, int]]:
-        """Try suggested targets (best first, world frame) until one touch succeeds, at most
-        ``guided_max_tries``; (the touch or None, skip reasons counted by cause). A target the
-        arm cannot reach, or where the true surface is not within the search distance, is
-        skipped like a random one would be."""
+        """Try suggested targets (best first, world frame) until one touch succeeds: at most
+        ``guided_max_candidates`` targets and ``guided_max_tries`` presses; (the touch or None,
+        skip reasons counted by cause). A target the arm model refuses (below the table, out of
+        IK reach) costs no press; one where the true surface is not within the search distance,
+        or the contact grazes, is skipped like a random one would be and counts as a try."""
+        from touchsdf_sim.touch import ARM_MODEL_SKIPS
+
         reasons: dict[str, int] = {}
-        limit = self.touch_config.guided_max_tries
-        for point, normal, std in list(zip(points, normals, surface_std_m, strict=True))[:limit]:
+        cfg = self.touch_config
+        presses = 0
+        for point, normal, std in list(zip(points, normals, surface_std_m, strict=True)
+                                       )[:cfg.guided_max_candidates]:
             result = self.sampler.touch(self.rng, point, normal, touch_id=self.next_touch_id,
                                         search_m=self.search_distance(std))
             if result.ok:
@@ -199,6 +204,10 @@ class SimSession:
                 return self._imaged(result), reasons
             key = skip_cause(result.skip_reason)
             reasons[key] = reasons.get(key, 0) + 1
+            if not result.skip_reason.startswith(ARM_MODEL_SKIPS):
+                presses += 1
+                if presses >= cfg.guided_max_tries:
+                    break
         return None, reasons
 
     def close(self) -> None:

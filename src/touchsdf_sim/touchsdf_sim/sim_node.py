@@ -314,7 +314,7 @@ class SimNode(Node):
         step = self.suggestion_wait.step(
             time.monotonic(), timeout_s, self.suggest_client.service_is_ready(),
             lambda: self.suggest_client.call_async(SuggestTouch.Request(
-                max_candidates=self.session.touch_config.guided_max_tries,
+                max_candidates=self.session.touch_config.guided_max_candidates,
                 min_touches=self.session.next_touch_id)))
         if step.kind == "wait":
             return None, None

@@ -31,6 +31,11 @@ from touchsdf_sim.arm import ArmSolution
 from touchsdf_sim.scene import Scene
 
 SAMPLING_MODES = ("whole_surface", "accessible")
+# skip reasons the arm model gives before any motion (a target's pose against the table and the
+# IK): a guided touch refused so costs no press (TouchConfig.guided_max_candidates)
+BELOW_TABLE = "sensor would go below the support plane"
+OUT_OF_REACH = "unreachable by IK"
+ARM_MODEL_SKIPS = (BELOW_TABLE, OUT_OF_REACH)
 #: Where exploration touches: random targets (TouchSDF's) or recon's suggestions (active touch).
 STRATEGIES = ("random", "active")
 ROLL_MODES = ("random", "fixed")
@@ -61,7 +66,12 @@ class TouchConfig:
     guided_approach_m: float = 0.04
     guided_min_search_m: float = 0.01
     guided_max_search_m: float = 0.04
-    guided_max_tries: int = 16  # suggested targets tried per touch before a random one
+    guided_max_tries: int = 16  # suggested targets pressed per touch before a random one
+    # suggested targets considered per touch: those the arm model refuses before any motion
+    # (below the table, out of IK reach; ARM_MODEL_SKIPS) cost no press and do not count
+    # against guided_max_tries (recon cannot see the arm's reach, so its best-ranked targets
+    # are often where no touch went because the arm cannot go there)
+    guided_max_candidates: int = 16
     # strategy active: every Nth touch at a random target all the same (0: never). Suggestions
     # lie on the fitted shape; a part it has not grown (a handle) is found only by chance.
     active_random_every: int = 3
@@ -77,8 +87,10 @@ class TouchConfig:
                 raise ValueError(f"TouchConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.active_random_every < 0:
             raise ValueError("TouchConfig.active_random_every must be >= 0")
-        if self.max_target_tries < 1 or self.guided_max_tries < 1:
-            raise ValueError("TouchConfig.max_target_tries and guided_max_tries must be >= 1")
+        if self.max_target_tries < 1 or not 1 <= self.guided_max_tries <= \
+                self.guided_max_candidates:
+            raise ValueError("TouchConfig.max_target_tries must be >= 1 and 1 <= "
+                             "guided_max_tries <= guided_max_candidates")
         if not 0 < self.guided_min_search_m <= self.guided_max_search_m or \
                 not self.guided_approach_m > 0:
             raise ValueError("TouchConfig needs 0 < guided_min_search_m <= guided_max_search_m "
@@ -205,10 +217,10 @@ class TouchSampler:
         for offset in (cfg.start_clearance_m, 0.0):
             if self.lowest_sensor_z(self.pose_for(point, normal, roll, offset)) < \
                     cfg.table_clearance_m:
-                return "sensor would go below the support plane"
+                return BELOW_TABLE
         sol = self.scene.arm.solve(self.pose_for(point, normal, roll, 0.0))
         if not sol.reachable:
-            return (f"unreachable by IK (error {sol.position_error_m * 1e3:.2f} mm, "
+            return (f"{OUT_OF_REACH} (error {sol.position_error_m * 1e3:.2f} mm, "
                     f"{math.degrees(sol.rotation_error_rad):.2f} deg)")
         return ""
 
