@@ -28,6 +28,7 @@ from touchsdf_recon.active_touch import (
     surface_proposals,
     surface_variance_removed,
 )
+from touchsdf_recon.touch_suggestions import POOL_STAGES
 
 DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
                       dtype=np.float32)
@@ -379,13 +380,19 @@ def test_touch_suggested_tries_the_next_target_and_counts_why(mug_session) -> No
 def test_targets_the_arm_model_refuses_cost_no_press(mug_session) -> None:
     """guided_max_tries counts presses: a target below the table (refused by the arm model,
     no motion) is passed over, a press that finds nothing is a try, and the candidates end at
-    guided_max_candidates."""
-    good = _outward_touch(mug_session)
+    guided_max_candidates. The roll is fixed, so that the good target stays reachable."""
     below = np.array([0.4, 0.0, -0.05])
-    above = np.array([*good.target_point[:2], 0.35])  # free space high above the mug
     up = np.array([0.0, 0.0, 1.0])
-    shipped = mug_session.touch_config
+    shipped, sampling = mug_session.touch_config, mug_session.sampler.config
     try:
+        mug_session.sampler.config = dataclasses.replace(sampling, roll="fixed", roll_rad=0.0)
+        centre = mug_session.placement.pose[:3, 3]
+        good = next(t for t in _random_touches(mug_session, 40)
+                    if np.dot(t.target_normal, t.target_point - centre)
+                    > 0.5 * np.linalg.norm(t.target_point - centre) and t.num_patch_hits > 300
+                    and mug_session.sampler.touch(None, t.target_point, t.target_normal,
+                                                  search_m=0.01).ok)
+        above = np.array([*good.target_point[:2], 0.35])  # free space high above the mug
         mug_session.touch_config = dataclasses.replace(shipped, guided_max_tries=1,
                                                        guided_max_candidates=4)
         result, reasons = mug_session.touch_suggested(
@@ -409,7 +416,7 @@ def test_targets_the_arm_model_refuses_cost_no_press(mug_session) -> None:
         assert result is None and sum(reasons.values()) == 2, (
             f"only guided_max_candidates targets should be considered: {reasons}")
     finally:
-        mug_session.touch_config = shipped
+        mug_session.touch_config, mug_session.sampler.config = shipped, sampling
     with pytest.raises(ValueError, match="guided_max_candidates"):
         dataclasses.replace(shipped, guided_max_tries=8, guided_max_candidates=4)
 
@@ -444,6 +451,12 @@ def test_suggestions_respect_the_table_and_the_touched_patches(mug_session) -> N
     local = (suggestion.points - pose[:3, 3]) @ pose[:3, :3] / scale
     assert (np.abs(local) <= 1.0).all()
     assert (suggestion.surface_std_m > 0).all() and suggestion.time_s < 30
+    # the pool's stages say how many candidates each left, each no more than the one before
+    pool = suggestion.pool
+    assert list(pool) == list(POOL_STAGES), pool
+    assert pool["offered"] == len(suggestion.points), pool
+    counts = list(pool.values())
+    assert all(a >= b for a, b in zip(counts, counts[1:], strict=False)) and counts[0] > 0, pool
 
 
 def test_every_nth_active_touch_can_be_random(mug_session) -> None:

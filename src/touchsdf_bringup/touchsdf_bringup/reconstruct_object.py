@@ -172,6 +172,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
                        to_source=to_source)
     attempts, skipped = 0, {}
     active = {"suggested": 0, "fallback_random": 0}
+    pools: list[dict[str, int]] = []  # each decision's candidate counts by stage
     every_touch = fit_every_touch or strategy == "active"
     bar = tqdm(total=touches, desc=f"{object_spec}", unit="touch", disable=not progress,
                leave=False)
@@ -188,6 +189,7 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
             if strategy == "active" and recon.latent is not None and not session.wants_random():
                 suggestion = recon.suggest_touches(session.touch_config.guided_max_candidates)
                 times["decision_s"] += suggestion.time_s
+                pools.append(suggestion.pool)
                 t0 = time.perf_counter()
                 contact, reasons = session.touch_suggested(
                     suggestion.points, suggestion.normals, suggestion.surface_std_m)
@@ -272,6 +274,8 @@ def run(object_spec: str, touches: int, seed: int, *, mode: str = "cnn",
         "image_noise_m": image_noise_m, "segment_contact": segment_contact,
         "fit_every_touch": every_touch, **({"active_" + k: v for k, v in active.items()}
                                            if strategy == "active" else {}),
+        **({"active_pool_mean": {k: round(float(np.mean([p[k] for p in pools])), 1)
+                                 for k in pools[0]}} if pools else {}),
         "placement": recon_config.placement.mode, "placement_error": placement_error.label(),
         **told, **placement_metrics(),
         "deepsdf_model": str(recon_config.resolved_model_dir()),

@@ -359,8 +359,9 @@ class ReconNode(Node):
         response.decision_time = float(suggestion.time_s)
         response.success = True
         unit = OBJECTIVE_UNITS[self.recon.config.active_touch.objective]
+        pool = " -> ".join(f"{v} {k}" for k, v in suggestion.pool.items())
         response.message = (f"{n} candidates from the fit of {suggestion.num_touches} touches, "
-                            f"best {suggestion.scores[0]:.3g} {unit}")
+                            f"best {suggestion.scores[0]:.3g} {unit} (pool: {pool})")
         return response
 
     def _on_reconstruct(self, request: Reconstruct.Request,

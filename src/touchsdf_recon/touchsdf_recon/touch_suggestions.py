@@ -8,7 +8,7 @@ given the placement in use, the table and the touches so far, and ranks them.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,6 +42,15 @@ class TouchSuggestion:
     surface_std_m: np.ndarray  # (C,) std of the surface position along the normal
     num_touches: int  # touches of the fit they come from
     time_s: float  # what the decision took (uncertainty + scoring)
+    # how many candidates each stage left (POOL_STAGES): why the suggestions are few, if they are
+    pool: dict[str, int] = field(default_factory=dict)
+
+
+# the stages of suggest_touches, in order: points on the predicted surface (surface proposals
+# and free-space ones), those above the table, not approached from below and away from the
+# touches, those of them (up to 2x the candidates asked for) a press fits, those not on an edge
+# (rank_touches), and the suggestions offered (spread apart)
+POOL_STAGES = ("proposed", "placeable", "pressable", "flat", "offered")
 
 
 def committee_members(recon: Reconstructor, rng: np.random.Generator) -> list[torch.Tensor]:
@@ -83,6 +92,8 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
                            scale)
     touched_w = recon.to_world_told(touched)
 
+    pool = dict.fromkeys(POOL_STAGES, 0)
+
     def reachable(points: np.ndarray, normals: np.ndarray, wanted: int, held_up: bool
                   ) -> np.ndarray:
         """Up to ``wanted`` of the candidates: above the table, not from below, away from the
@@ -91,10 +102,13 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         keep = ((points_w[:, 2] - recon.config.support.table_z_m >= cfg.min_height_m)
                 & ((normals @ pose[:3, :3].T)[:, 2] >= cfg.min_normal_z))
         keep = np.flatnonzero(keep & far_from(points_w, touched_w, cfg.min_separation_m))
+        pool["proposed"] += len(points)
+        pool["placeable"] += len(keep)
         if len(keep) > 2 * wanted:
             keep = np.sort(rng.choice(keep, 2 * wanted, replace=False))
         keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
                                  scale, recon.fit_config.clamp, recon.sensor, held_up)]
+        pool["pressable"] += len(keep)
         if len(keep) > wanted:
             keep = np.sort(rng.choice(keep, wanted, replace=False))
         return keep
@@ -122,6 +136,7 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         scale, levels=levels, sigma=sigma, bonus=bonus, surface_points=surface, rng=rng)
     top = spread_out(transform_vertices(ranked.points, pose, scale), max(0, int(count)),
                      cfg.suggestion_spacing_m)
+    pool["flat"], pool["offered"] = len(ranked.points), len(top)
     # a free-space target's press must reach the predicted surface behind it (3 std: the sim's
     # search distance, session.search_distance)
     surface_std = np.maximum(ranked.surface_std[top], ranked.levels[top] / 2.0)
@@ -129,5 +144,5 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         points=transform_vertices(ranked.points[top], pose, scale),
         normals=ranked.normals[top] @ pose[:3, :3].T, scores=ranked.scores[top],
         surface_std_m=surface_std * scale, num_touches=recon.last_fit.num_touches,
-        time_s=time.perf_counter() - started)
+        time_s=time.perf_counter() - started, pool=pool)
 
