@@ -53,15 +53,18 @@ VARIANTS = {"": "shipped prior and fit",
             "_pool": "a 5x pool, 64 targets considered (not shipped)",
             "_pool_1005-1008": "5x pool, 64 targets, instances 1005-1008",
             "_pool_1000-1008": "5x pool, 64 targets, instances 1000-1001 + 1005-1008",
-            "_pool_seed1": "5x pool, 64 targets, seed 1"}
+            "_pool_seed1": "5x pool, 64 targets, seed 1",
+            "_pool_seed2": "5x pool, 64 targets, seed 2"}
 # a variant run on some object sets only (there are no more real test meshes)
 SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",),
              "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",),
              "_pool_1005-1008": ("unseen",), "_pool_seed1": ("unseen",),
+             "_pool_seed2": ("unseen",),
              "_pool_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008",
-             "_pool": "", "_pool_1005-1008": "_1005-1008", "_pool_seed1": "_seed1"}
+             "_pool": "", "_pool_1005-1008": "_1005-1008", "_pool_seed1": "_seed1",
+             "_pool_seed2": "_seed2"}
 # a variant that is the runs of other variants together (one configuration, several seeds)
 COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008"),
             "_uniform_1000-1008": ("_uniform", "_uniform_1005-1008"),

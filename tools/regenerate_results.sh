@@ -247,7 +247,8 @@ POOL="--recon-config src/touchsdf_recon/config/ablations/recon_active_pool.yaml 
   --touch-config src/touchsdf_sim/config/ablations/touch_active_reach.yaml"
 active_runs pool 0 "1 5 10 20" "$POOL" active_pool
 active_runs_1005_1008 pool "$POOL"
-active_runs pool 1 "1 5 10 20" "$POOL" active_pool  # seed 1 (variant _pool_seed1)
+active_runs pool 1 "1 5 10 20" "$POOL" active_pool  # seeds 1 and 2 (variants _pool_seedN)
+active_runs pool 2 "1 5 10 20" "$POOL" active_pool
 # Active touch with the cold starts held 300 iterations (real test split only; not shipped)
 timed active_cold_min300_real_test evaluate --instances none --real test --strategy active \
   $ACTIVE --recon-config $COLD_MIN300 --output runs/active_real_cold300
