@@ -58,7 +58,7 @@ VARIANTS = {"": "shipped prior and fit",
 # a variant run on some object sets only (there are no more real test meshes)
 SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",),
              "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",),
-             "_pool_1005-1008": ("unseen",), "_pool_seed2": ("unseen",),
+             "_pool_1005-1008": ("unseen",),
              "_pool_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008",
