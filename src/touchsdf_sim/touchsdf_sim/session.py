@@ -18,7 +18,7 @@ from touchsdf_common.image_noise import add_pixel_noise
 from touchsdf_common.tactip import TacTipGeometry
 
 from touchsdf_sim.scene import Scene, SceneConfig
-from touchsdf_sim.touch import TouchConfig, TouchResult, TouchSampler
+from touchsdf_sim.touch import ARM_MODEL_SKIPS, TouchConfig, TouchResult, TouchSampler
 
 #: Arms the node offers by name; the details live in the ArmConfig defaults (xarm6) and here.
 ARM_PRESETS: dict[str, dict] = {
@@ -190,8 +190,6 @@ class SimSession:
         skip reasons counted by cause). A target the arm model refuses (below the table, out of
         IK reach) costs no press; one where the true surface is not within the search distance,
         or the contact grazes, is skipped like a random one would be and counts as a try."""
-        from touchsdf_sim.touch import ARM_MODEL_SKIPS
-
         reasons: dict[str, int] = {}
         cfg = self.touch_config
         presses = 0
