@@ -300,6 +300,7 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
     from touchsdf_recon.active_touch import OBJECTIVE_UNITS
     from touchsdf_recon.reconstructor import ReconConfig, Reconstructor
     from touchsdf_sim.scene import SceneConfig, placement_pose
+    from touchsdf_sim.touch import TouchConfig
 
     obj = load_object(args.object)
     scale = 0.2
@@ -316,22 +317,33 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
         if i + 1 == args.touches:
             recon.fit(warm_start=False)
     warm = recon.fit()
-    for objective, unit in OBJECTIVE_UNITS.items():
-        recon.config = replace(recon.config, active_touch=replace(
-            recon.config.active_touch, objective=objective))
-        recon.suggest_touches(16)  # warm-up (the prior precision is computed once per model)
+    # as many suggestions as sim_node considers per touch (touch.yaml guided_max_candidates)
+    count = TouchConfig.from_yaml().guided_max_candidates
+    shipped = recon.config.active_touch
+    # the shipped pool for every objective, and the small pool shipped before session 31 (the
+    # decoder's whole box, 16 suggestions: ablations/recon_active_small_pool.yaml) beside it
+    cases = [(objective, shipped, count) for objective in OBJECTIVE_UNITS]
+    cases.append(("information, small pool", replace(shipped, proposal_half_width=1.0), 16))
+    for name, active_touch, wanted in cases:
+        objective = name.split(",")[0]
+        recon.config = replace(recon.config, active_touch=replace(active_touch,
+                                                                  objective=objective))
+        recon.suggest_touches(wanted)  # warm-up (the prior precision is computed once per model)
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            suggestion = recon.suggest_touches(16)
+            suggestion = recon.suggest_touches(wanted)
             times.append(time.perf_counter() - t0)
         decision = float(np.median(times))
-        print(f"{f'next touch (active, {objective})':>34}: {decision:6.2f} s decision (median of "
+        pool = " -> ".join(f"{v}" for v in suggestion.pool.values())
+        print(f"{f'next touch (active, {name})':>41}: {decision:6.2f} s decision (median of "
               f"{repeats}: {', '.join(f'{t:.2f}' for t in times)}), {len(suggestion.points)} "
-              f"candidates, best {suggestion.scores[0]:.3g} {unit}; the +1 touch fit before it "
+              f"candidates of {wanted} asked (pool {pool}), best {suggestion.scores[0]:.3g} "
+              f"{OBJECTIVE_UNITS[objective]}; the +1 touch fit before it "
               f"{warm.result.time_s:.2f} s", flush=True)
-        print(f"goal: decision ({objective}) {decision:.2f} s (<= 1 s) = "
+        print(f"goal: decision ({name}) {decision:.2f} s (<= 1 s) = "
               f"{decision / warm.result.time_s:.2f}x the +1 touch fit")
+    recon.config = replace(recon.config, active_touch=shipped)
 
 
 if __name__ == "__main__":

@@ -292,7 +292,7 @@ def test_a_smaller_proposal_box_puts_more_proposals_on_the_surface() -> None:
     diagonal 1 lies within +-0.5) lands several times more of them on the predicted surface,
     and all of them still on it."""
     decoder, z = RadiusAndBump(), torch.zeros(2)
-    config = ActiveTouchConfig(proposal_points=4000)
+    config = ActiveTouchConfig(proposal_points=4000, proposal_half_width=1.0)
     wide, _ = surface_proposals(decoder, z, config, np.random.default_rng(0))
     tight, normals = surface_proposals(
         decoder, z, dataclasses.replace(config, proposal_half_width=0.6),

@@ -61,15 +61,34 @@ def test_the_interval_is_the_same_on_every_run_of_the_tool():
         table.object_bootstrap(RUNS, _difference(a, b))
 
 
+def _write_runs(path: Path, runs, cd30k: float, fscore: float, extra: str = "") -> None:
+    """A results CSV of ``runs`` (object, seed) at 10 touches, all with the same metrics."""
+    path.write_text("object,seed,touches,chamfer_distance_30k,fscore_1pct\n"
+                    + "".join(f"{o},{s},10,{cd30k},{fscore}\n" for o, s in runs) + extra)
+
+
 def test_compare_pairs_two_result_files_by_run(tmp_path, monkeypatch, capsys):
-    header = "object,seed,touches,chamfer_distance_30k,fscore_1pct\n"
-    first = "".join(f"{o},{s},10,0.0001,0.9\n" for o, s in RUNS)
-    second = "".join(f"{o},{s},10,0.0002,0.8\n" for o, s in RUNS) + "extra:1,0,10,0.1,0.1\n"
-    (tmp_path / "first.csv").write_text(header + first)
-    (tmp_path / "second.csv").write_text(header + second)
+    _write_runs(tmp_path / "first.csv", RUNS, 0.0001, 0.9)
+    _write_runs(tmp_path / "second.csv", RUNS, 0.0002, 0.8, extra="extra:1,0,10,0.1,0.1\n")
     monkeypatch.setattr(table, "RESULTS", tmp_path)
     assert table.main(["--compare", "first", "second"]) == 0
     out = capsys.readouterr().out
     assert "30 runs at 10 touches: F@1% +0.100 (+0.100 to +0.100)" in out, out
     assert "CD30k 50.0 % below (50.0 to 50.0 %)" in out, out
     assert table.main(["--compare", "first", "missing"]) == 1
+
+
+def test_compare_joins_result_files_named_with_a_plus(tmp_path, monkeypatch, capsys):
+    """One configuration's runs on several seeds lie in one file per seed: "a+b" joins them, and
+    a run in two of the joined files is an error (it would be counted twice)."""
+    for seed in ("0", "1"):
+        runs = [(o, seed) for o in OBJECTS]
+        _write_runs(tmp_path / f"first_{seed}.csv", runs, 0.0001, 0.9)
+        _write_runs(tmp_path / f"second_{seed}.csv", runs, 0.0004, 0.7)
+    monkeypatch.setattr(table, "RESULTS", tmp_path)
+    assert table.main(["--compare", "first_0+first_1", "second_0+second_1"]) == 0
+    out = capsys.readouterr().out
+    assert "20 runs at 10 touches: F@1% +0.200" in out, out
+    assert "CD30k 75.0 % below" in out, out
+    assert table.main(["--compare", "first_0+first_0", "second_0"]) == 1
+    assert "repeats runs" in capsys.readouterr().err

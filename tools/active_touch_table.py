@@ -10,9 +10,10 @@ at 1/5/10/20 touches, seed 0; variant "" the shipped prior and fit, "_1cm" activ
 random runs), "_seed1" and "_seed2" the shipped prior and fit on seeds 1 and 2, "_seeds0-2"
 seeds 0-2 together, "_1005-1008" 24 more procedural objects on which no active-touch choice
 was made and "_1000-1008" those with the first 12 (procedural only), "_uniform*" the control
-(active's candidates in a random order, ablations/recon_active_uniform.yaml), "_pool*" a 5x
-candidate pool with 64 targets considered per touch (recon_active_pool.yaml with
-touch_active_reach.yaml), "_before"
+(active's candidates in a random order, ablations/recon_active_uniform.yaml), "_small_pool*"
+the candidate pool shipped until session 31, 5x smaller, with 16 targets considered per touch
+(recon_active_small_pool.yaml with touch_active_small_pool.yaml; the variants before it, _1cm,
+_4cm, _uniform*, were made beside that rule), "_before"
 the configuration shipped before the real-object prior; commands in
 tools/regenerate_results.sh, steps active_*)
 and prints, per variant and object set, the mean CD30k and F@1% of each strategy at each touch
@@ -50,24 +51,26 @@ VARIANTS = {"": "shipped prior and fit",
             "_uniform": "control: the same candidates in a random order",
             "_uniform_1005-1008": "control: random order, instances 1005-1008",
             "_uniform_1000-1008": "control: random order, instances 1000-1001 + 1005-1008",
-            "_pool": "a 5x pool, 64 targets considered (not shipped)",
-            "_pool_1005-1008": "5x pool, 64 targets, instances 1005-1008",
-            "_pool_1000-1008": "5x pool, 64 targets, instances 1000-1001 + 1005-1008",
-            "_pool_seed1": "5x pool, 64 targets, seed 1",
-            "_pool_seed2": "5x pool, 64 targets, seed 2"}
+            "_small_pool": "the small pool, 16 targets (shipped before session 31)",
+            "_small_pool_1005-1008": "small pool, 16 targets, instances 1005-1008",
+            "_small_pool_1000-1008": "small pool, 16 targets, instances 1000-1001 + 1005-1008",
+            "_small_pool_seed1": "small pool, 16 targets, seed 1",
+            "_small_pool_seed2": "small pool, 16 targets, seed 2",
+            "_small_pool_seeds0-2": "small pool, 16 targets, seeds 0, 1 and 2"}
 # a variant run on some object sets only (there are no more real test meshes)
 SPLITS_OF = {"_1005-1008": ("unseen",), "_1000-1008": ("unseen",),
              "_uniform_1005-1008": ("unseen",), "_uniform_1000-1008": ("unseen",),
-             "_pool_1005-1008": ("unseen",),
-             "_pool_1000-1008": ("unseen",)}
+             "_small_pool_1005-1008": ("unseen",),
+             "_small_pool_1000-1008": ("unseen",)}
 # a variant that changes only where active touches go shares the shipped random runs
 RANDOM_OF = {"_1cm": "", "_4cm": "", "_uniform": "", "_uniform_1005-1008": "_1005-1008",
-             "_pool": "", "_pool_1005-1008": "_1005-1008", "_pool_seed1": "_seed1",
-             "_pool_seed2": "_seed2"}
+             "_small_pool": "", "_small_pool_1005-1008": "_1005-1008",
+             "_small_pool_seed1": "_seed1", "_small_pool_seed2": "_seed2"}
 # a variant that is the runs of other variants together (one configuration, several seeds)
 COMBINED = {"_seeds0-2": ("", "_seed1", "_seed2"), "_1000-1008": ("", "_1005-1008"),
             "_uniform_1000-1008": ("_uniform", "_uniform_1005-1008"),
-            "_pool_1000-1008": ("_pool", "_pool_1005-1008")}
+            "_small_pool_1000-1008": ("_small_pool", "_small_pool_1005-1008"),
+            "_small_pool_seeds0-2": ("_small_pool", "_small_pool_seed1", "_small_pool_seed2")}
 STRATEGIES = ("random", "active")
 BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED = 10000, 0
 METRICS = {"chamfer_distance_30k": "CD30k", "fscore_1pct": "F@1%"}
@@ -188,11 +191,18 @@ def report(data: dict, label: str) -> None:
 
 
 def _rows(name: str) -> dict[tuple, dict[str, float]]:
-    """(object, seed, touches) -> metric values of one CSV in docs/results/."""
-    path = RESULTS / f"{name}.csv"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} missing")
-    return _read(path)
+    """(object, seed, touches) -> metric values of one CSV in docs/results/, or of several
+    joined by "+" (one configuration's runs on several seeds or object sets)."""
+    rows: dict[tuple, dict[str, float]] = {}
+    for part in name.split("+"):
+        path = RESULTS / f"{part}.csv"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} missing")
+        more = _read(path)
+        if rows.keys() & more.keys():
+            raise ValueError(f"{part} repeats runs of {name}: {sorted(rows.keys() & more.keys())[0]}")
+        rows.update(more)
+    return rows
 
 
 def compare(first: str, second: str, touches: int = 10) -> None:
@@ -222,8 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figure", type=Path, default=None, help="write the curves here (PNG)")
     parser.add_argument("--compare", nargs=2, metavar=("FIRST", "SECOND"), default=None,
-                        help="instead: two CSV names of docs/results/ (no .csv) paired by run, "
-                        "at 10 touches, with 95 %% object intervals")
+                        help="instead: two CSV names of docs/results/ (no .csv; several joined "
+                        "by +) paired by run, at 10 touches, with 95 %% object intervals")
     args = parser.parse_args(argv)
     if args.compare:
         try:

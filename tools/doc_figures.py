@@ -291,20 +291,21 @@ FIGURES: tuple[Figure, ...] = (
     _curve_row("real_test_yaw_search", "| yaw open, told the true placement"),
     # results.md, active touch with the committee of the cold start's other fits
     _curve_row("active_random_unseen", "| random", (5, 10, 20)),
-    _curve_row("active_active_unseen", "| active, shipped", (5, 10, 20)),
+    _curve_row("active_active_unseen_small_pool", "| active, shipped then", (5, 10, 20)),
     _curve_row("active_active_unseen_committee", "| active + committee", (5, 10, 20)),
     _curve_row("active_active_unseen_committee_0.02", "| unseen (12), active + committee 0.02",
                (5, 10, 20)),
     _curve_row("active_random_real_test", "| real test (10), random", (5, 10, 20)),
-    _curve_row("active_active_real_test", "| real test (10), active, shipped", (5, 10, 20)),
+    _curve_row("active_active_real_test_small_pool", "| real test (10), active, shipped then",
+               (5, 10, 20)),
     _curve_row("active_active_real_test_committee_0.02",
                "| real test (10), active + committee 0.02", (5, 10, 20)),
     # results.md, active touch with every touch at a suggestion (session 26)
-    _curve_row("active_active_unseen", "| unseen (12), active, shipped (every 3rd random)",
+    _curve_row("active_active_unseen_small_pool", "| unseen (12), active, shipped then (every 3rd random)",
                (5, 10, 20)),
     _curve_row("active_active_unseen_no_random", "| unseen (12), active, no random touch",
                (5, 10, 20)),
-    _curve_row("active_active_real_test", "| real test (10), active, every 3rd random",
+    _curve_row("active_active_real_test_small_pool", "| real test (10), active, every 3rd random",
                (5, 10, 20)),
     _curve_row("active_active_real_test_no_random", "| real test (10), active, no random touch",
                (5, 10, 20)),
@@ -357,7 +358,7 @@ FIGURES: tuple[Figure, ...] = (
         Printed("active_touch_table", pattern=r"(?s)^real test, shipped prior and fit.*?\| random \| "
                 r"F@1% \|(?: [^|]+ \|){3} ([\d.]+) \|")),
     fig(R, "recon computes it after every fit ({} s on 2 cores",
-        Bench(FIT, r"next touch \(active\), known:\s+([\d.]+) s")),
+        Bench(FIT, r"next touch \(active, information\):\s+([\d.]+) s", "last")),
     # results.md: the main table's 2048-sample CD, floors, prose and baselines
     fig(RM, "mean over the objects: {} at 2048 samples, {} at 10000, {} at 30000. With 2048 samples "
         "the floor is {} % of the 20-touch mean ({})",
@@ -430,9 +431,9 @@ FIGURES: tuple[Figure, ...] = (
         Bench(FIT, r"placement estimate \(told .*?:\s+([\d.]+) s full fit", "last"),
         Bench(FIT, r"goal: estimate full fit .*? = ([\d.]+)x", "last"),
         Bench(FIT, r"placement known \(true .*?:\s+([\d.]+) s full fit", "last")),
-    fig(RM, "a 20-touch fit | {} s ({}x the +1 touch fit beside it) |",
-        Bench(FIT, r"next touch \(active\), known:\s+([\d.]+) s"),
-        Bench(FIT, r"goal: decision .*? = ([\d.]+)x")),
+    fig(RM, "a 20-touch fit | {} s ({}x the +1 touch fit beside it)",
+        Bench(FIT, r"next touch \(active, information\):\s+([\d.]+) s", "last"),
+        Bench(FIT, r"goal: decision \(information\) .*? = ([\d.]+)x", "last")),
     fig(RM, "| fit at 20 touches in the evaluation (warm + cold restart with 3 training codes) | {} s "
         "mean, {} s max over 30 objects |",
         Csv(MAIN, "fit_time_s"), Csv(MAIN, "fit_time_s", stat="max")),

@@ -222,9 +222,14 @@ active_runs() {  # NAME SEED "TOUCH COUNTS" "EVALUATE OPTIONS" [DIR, default NAM
       "docs/results/active_active_${split}_${name}$tag.csv"
   done
 }
+# The active ablations below were made before session 31, beside the candidate pool then shipped
+# (proposals from the decoder's whole box: their recon files pin it; 16 targets considered per
+# touch: SMALL_POOL_TOUCH), so that each differs from that rule in its own change alone.
+SMALL_POOL_TOUCH="--touch-config src/touchsdf_sim/config/ablations/touch_active_small_pool.yaml"
 active_ablation() {  # NAME: ablations/recon_active_NAME.yaml on seed 0, 1 to 20 touches
   active_runs "$1" 0 "1 5 10 20" \
-    "--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml" "active_$1"
+    "--recon-config src/touchsdf_recon/config/ablations/recon_active_$1.yaml $SMALL_POOL_TOUCH" \
+    "active_$1"
 }
 active_ablation 1cm  # candidates 1 cm from every touch, as shipped until session 23 (2.5 cm since)
 active_ablation 4cm  # 4 cm (not shipped)
@@ -239,17 +244,20 @@ active_runs_1005_1008() {  # NAME "EVALUATE OPTIONS": the 24 objects 1005-1008 (
 # on the estimate; --strategy random samples the true surface), on all 36 procedural objects
 active_ablation uniform
 active_runs_1005_1008 uniform \
-  "--recon-config src/touchsdf_recon/config/ablations/recon_active_uniform.yaml"
-# A pool about 5x larger (proposals from [-0.6, 0.6]^3) and 64 targets considered per touch,
-# those the arm model refuses not counted as tries (16 targets, and most decisions fell back to
-# a random touch)
-POOL="--recon-config src/touchsdf_recon/config/ablations/recon_active_pool.yaml \
-  --touch-config src/touchsdf_sim/config/ablations/touch_active_reach.yaml"
-active_runs pool 0 "1 5 10 20" "$POOL" active_pool
-active_runs_1005_1008 pool "$POOL"
-active_runs pool 1 "1 5 10 20" "$POOL" active_pool  # seeds 1 and 2 (variants _pool_seedN)
-active_runs pool 2 "1 5 10 20" "$POOL" active_pool
-# Active touch with the cold starts held 300 iterations (real test split only; not shipped)
+  "--recon-config src/touchsdf_recon/config/ablations/recon_active_uniform.yaml $SMALL_POOL_TOUCH"
+# The candidate pool shipped until session 31: proposals from the decoder's whole [-1, 1]^3
+# (about 5x fewer on the surface than the shipped [-0.6, 0.6]^3) and 16 targets considered per
+# touch (64 shipped; most decisions then fell back to a random touch). Until session 31 these
+# were the rows of the shipped steps above, and the shipped ones those of this pair as "pool".
+SMALL_POOL="--recon-config src/touchsdf_recon/config/ablations/recon_active_small_pool.yaml \
+  $SMALL_POOL_TOUCH"
+active_runs small_pool 0 "1 5 10 20" "$SMALL_POOL" active_small_pool
+active_runs_1005_1008 small_pool "$SMALL_POOL"
+active_runs small_pool 1 "1 5 10 20" "$SMALL_POOL" active_small_pool  # variants _small_pool_seedN
+active_runs small_pool 2 "1 5 10 20" "$SMALL_POOL" active_small_pool
+# Active touch with the cold starts held 300 iterations (real test split only; not shipped; its
+# rows were made before session 31 with the small pool, which this one recon file cannot also
+# name: a rerun uses the shipped pool)
 timed active_cold_min300_real_test evaluate --instances none --real test --strategy active \
   $ACTIVE --recon-config $COLD_MIN300 --output runs/active_real_cold300
 keep runs/active_real_cold300/results.csv docs/results/active_active_real_test_cold_min300.csv
@@ -257,21 +265,23 @@ keep runs/active_real_cold300/results.csv docs/results/active_active_real_test_c
 # shipped: results.md, "Active touch", "A committee of the cold start's other fits")
 timed active_committee_unseen evaluate --instances 1000-1001 --strategy active $ACTIVE \
   --recon-config src/touchsdf_recon/config/ablations/recon_active_committee.yaml \
-  --output runs/active/active_committee_unseen
+  $SMALL_POOL_TOUCH --output runs/active/active_committee_unseen
 keep runs/active/active_committee_unseen/results.csv docs/results/active_active_unseen_committee.csv
 active_ablation committee_0.02  # the committee's term as a tie-break (weight 0.02; not shipped)
 # Active touch with every touch at a suggestion (touch.active_random_every 0; not shipped)
 active_runs no_random 0 "1 5 10 20" \
-  "--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml" active_no_random
+  "--touch-config src/touchsdf_sim/config/ablations/touch_active_no_random.yaml \
+  --recon-config src/touchsdf_recon/config/ablations/recon_active_small_pool.yaml" active_no_random
 # Active touch with free-space candidates (not shipped: ablations/recon_active_free_space.yaml),
 # seeds 0-2 (1 and 2 since session 28)
 for seed in 0 1 2; do
   active_runs free_space $seed "1 5 10 20" \
-    "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml"
+    "--recon-config src/touchsdf_recon/config/ablations/recon_active_free_space.yaml $SMALL_POOL_TOUCH"
 done
 # Active touch scored by the surface variance a touch is expected to remove (active_touch.objective
 # surface_variance; not shipped): seed 0 to 10 touches, seed 1 to 20
-SURFACE_VARIANCE="--recon-config src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml"
+SURFACE_VARIANCE="--recon-config src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml \
+  $SMALL_POOL_TOUCH"
 active_runs surface_variance 0 "1 5 10" "$SURFACE_VARIANCE"
 active_runs surface_variance 1 "1 5 10 20" "$SURFACE_VARIANCE"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both

@@ -6,6 +6,6 @@
     frame_id: world
     publish_marker: true
     suggest_touches: true     # rank the next touches after every fit (suggest_touch service)
-    suggestions: 16           # candidates kept per fit, best first
+    suggestions: 64           # candidates kept per fit, best first (sim_node considers 64)
     ground_truth_roots: [""]  # folders besides the touchsdf cache whose meshes ObjectInfo.mesh_uri
                               # may name as ground truth ([""]: the cache only; others refused)

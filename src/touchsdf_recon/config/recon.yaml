@@ -109,7 +109,8 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
                            # touch"); normalised units unless _m (metres)
   candidates: 768          # surface points scored per decision
   proposal_points: 6000    # random box points projected onto the predicted surface ...
-  proposal_half_width: 1.0 # ... drawn from [-w, w]^3 (the shapes lie within +-0.5)
+  proposal_half_width: 0.6 # ... drawn from [-w, w]^3 (the shapes lie within +-0.5; 1.0, the
+                           # decoder's whole box, before session 31: about 5x fewer on the surface)
   projection_steps: 3      # ... by this many Newton steps on the SDF
   near_surface: 0.1        # proposals with |sdf| above this are dropped before projecting
   on_surface: 0.01         # ... and after projecting

@@ -50,7 +50,8 @@ class ActiveTouchConfig:
     proposal_points: int = 6000  # random box points projected onto the predicted surface
     # half the side of that box (normalised units): the decoder's shapes have a bounding-box
     # diagonal of 1, so they lie within +-0.5; of [-1, 1]^3 only about 2 % is near a surface
-    proposal_half_width: float = 1.0
+    # (1.0 before session 31: a pool of 2-30 candidates; 0.6 puts about 5x more on it)
+    proposal_half_width: float = 0.6
     projection_steps: int = 3  # Newton steps x <- x - sdf grad / |grad|^2
     near_surface: float = 0.1  # proposals with |sdf| above this are dropped before projecting
     on_surface: float = 0.01  # ... and after projecting (normalised units)

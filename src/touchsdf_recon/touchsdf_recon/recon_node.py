@@ -97,7 +97,7 @@ class ReconNode(Node):
         self.declare_parameter("suggest_touches", True, ParameterDescriptor(
             description="rank the next touches after every fit (about 0.2 s on 2 cores) and "
             "answer suggest_touch with them (active touch)"))
-        self.declare_parameter("suggestions", 16, ParameterDescriptor(
+        self.declare_parameter("suggestions", 64, ParameterDescriptor(
             description="candidate touches kept per fit, best first, at least "
             "active_touch.suggestion_spacing_m apart",
             integer_range=[IntegerRange(from_value=1, to_value=256, step=1)]))

@@ -39,9 +39,10 @@ touch:
   guided_min_search_m: 0.01
   guided_max_search_m: 0.04
   guided_max_tries: 16            # suggested targets pressed per touch before a random one
-  guided_max_candidates: 16       # suggested targets considered per touch: those the arm model
+  guided_max_candidates: 64       # suggested targets considered per touch: those the arm model
                                   # refuses (below the table, out of IK reach; no motion) do not
-                                  # count as tries
+                                  # count as tries (16 before session 31: most decisions fell
+                                  # back to a random touch; results.md "Active touch")
   active_random_every: 3          # strategy active: every Nth touch random all the same (0: never):
                                   # suggestions lie on the fitted shape, a part it lacks is found by chance
                                   # (0 measured in session 26: worse on procedural objects; results.md)

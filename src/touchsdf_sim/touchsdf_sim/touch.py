@@ -70,8 +70,9 @@ class TouchConfig:
     # suggested targets considered per touch: those the arm model refuses before any motion
     # (below the table, out of IK reach; ARM_MODEL_SKIPS) cost no press and do not count
     # against guided_max_tries (recon cannot see the arm's reach, so its best-ranked targets
-    # are often where no touch went because the arm cannot go there)
-    guided_max_candidates: int = 16
+    # are often where no touch went because the arm cannot go there; 64 since session 31, 16
+    # before: most decisions then ended in a random touch, results.md "Active touch")
+    guided_max_candidates: int = 64
     # strategy active: every Nth touch at a random target all the same (0: never). Suggestions
     # lie on the fitted shape; a part it has not grown (a handle) is found only by chance.
     active_random_every: int = 3

@@ -5,3 +5,7 @@
 #   evaluate ... --strategy active --fit-every-touch --recon-config <this file>
 active_touch:
   min_separation_m: 0.04
+  # its rows were made before session 31, with the proposals from the decoder's whole box and
+  # 16 targets considered per touch (recon_active_small_pool.yaml; evaluate with
+  # --touch-config src/touchsdf_sim/config/ablations/touch_active_small_pool.yaml)
+  proposal_half_width: 1.0

@@ -4,3 +4,7 @@
 active_touch:
   committee_weight: 0.02
   committee_loss_ratio: 1.2
+  # its rows were made before session 31, with the proposals from the decoder's whole box and
+  # 16 targets considered per touch (recon_active_small_pool.yaml; evaluate with
+  # --touch-config src/touchsdf_sim/config/ablations/touch_active_small_pool.yaml)
+  proposal_half_width: 1.0

@@ -8,3 +8,7 @@
 active_touch:
   free_space_candidates: 384
   free_space_z: 2.0
+  # its rows were made before session 31, with the proposals from the decoder's whole box and
+  # 16 targets considered per touch (recon_active_small_pool.yaml; evaluate with
+  # --touch-config src/touchsdf_sim/config/ablations/touch_active_small_pool.yaml)
+  proposal_half_width: 1.0

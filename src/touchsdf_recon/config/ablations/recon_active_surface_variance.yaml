@@ -5,3 +5,7 @@
 #   evaluate ... --strategy active --recon-config src/touchsdf_recon/config/ablations/recon_active_surface_variance.yaml
 active_touch:
   objective: surface_variance
+  # its rows were made before session 31, with the proposals from the decoder's whole box and
+  # 16 targets considered per touch (recon_active_small_pool.yaml; evaluate with
+  # --touch-config src/touchsdf_sim/config/ablations/touch_active_small_pool.yaml)
+  proposal_half_width: 1.0

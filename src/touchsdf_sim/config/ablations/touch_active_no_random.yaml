@@ -5,3 +5,6 @@
 # (docs/results.md, "Active touch"). `evaluate --strategy active --touch-config THIS`.
 touch:
   active_random_every: 0  # never random (the first touch still is: there is no fit yet)
+  # its rows were made before session 31 with 16 targets considered per touch (and with the
+  # proposals of recon_active_small_pool.yaml)
+  guided_max_candidates: 16
