@@ -363,14 +363,23 @@ def test_a_guided_touch_finds_a_surface_off_the_suggested_point(mug_session) -> 
 
 
 def test_touch_suggested_tries_the_next_target_and_counts_why(mug_session) -> None:
-    good = _outward_touch(mug_session)
-    below = np.array([0.4, 0.0, -0.05])  # under the table: the sensor cannot go there
-    before = mug_session.next_touch_id
-    result, reasons = mug_session.touch_suggested(
-        np.stack([below, good.target_point]), np.stack([[0.0, 0.0, 1.0], good.target_normal]),
-        np.array([0.001, 0.001]))
+    """The roll is fixed, so that the good target is pressed with the roll that reached it
+    (a roll drawn from the session's generator could take it out of IK reach)."""
+    from touchsdf_sim.touch import BELOW_TABLE
+
+    sampling = mug_session.sampler.config
+    try:
+        mug_session.sampler.config = dataclasses.replace(sampling, roll="fixed", roll_rad=0.0)
+        good = _outward_touch(mug_session)
+        below = np.array([0.4, 0.0, -0.05])  # under the table: the sensor cannot go there
+        before = mug_session.next_touch_id
+        result, reasons = mug_session.touch_suggested(
+            np.stack([below, good.target_point]),
+            np.stack([[0.0, 0.0, 1.0], good.target_normal]), np.array([0.001, 0.001]))
+    finally:
+        mug_session.sampler.config = sampling
     assert result is not None and result.ok, reasons
-    assert reasons == {"sensor would go below the support plane": 1}, reasons
+    assert reasons == {BELOW_TABLE: 1}, reasons
     assert mug_session.next_touch_id == before + 1
     none, reasons = mug_session.touch_suggested(below[None], np.array([[0.0, 0.0, 1.0]]),
                                                 np.array([0.001]))
@@ -381,6 +390,8 @@ def test_targets_the_arm_model_refuses_cost_no_press(mug_session) -> None:
     """guided_max_tries counts presses: a target below the table (refused by the arm model,
     no motion) is passed over, a press that finds nothing is a try, and the candidates end at
     guided_max_candidates. The roll is fixed, so that the good target stays reachable."""
+    from touchsdf_sim.touch import ARM_MODEL_SKIPS, BELOW_TABLE
+
     below = np.array([0.4, 0.0, -0.05])
     up = np.array([0.0, 0.0, 1.0])
     shipped, sampling = mug_session.touch_config, mug_session.sampler.config
@@ -400,14 +411,13 @@ def test_targets_the_arm_model_refuses_cost_no_press(mug_session) -> None:
             np.full(3, 0.001))
         assert result is not None and result.ok, (
             f"two refusals by the arm model should not use up the one press: {reasons}")
-        assert reasons == {"sensor would go below the support plane": 2}, reasons
+        assert reasons == {BELOW_TABLE: 2}, reasons
         result, reasons = mug_session.touch_suggested(
             np.stack([above, good.target_point]), np.stack([up, good.target_normal]),
             np.full(2, 0.001))
         assert result is None and sum(reasons.values()) == 1, (
             f"the missed press should have been the one try: {reasons}")
-        assert not set(reasons) & {"sensor would go below the support plane",
-                                   "unreachable by IK"}, reasons
+        assert not set(reasons) & set(ARM_MODEL_SKIPS), reasons
         mug_session.touch_config = dataclasses.replace(shipped, guided_max_tries=1,
                                                        guided_max_candidates=2)
         result, reasons = mug_session.touch_suggested(
@@ -499,6 +509,35 @@ def test_only_presses_that_fit_the_predicted_shape_are_approachable() -> None:
     z = torch.zeros(1)
     assert approachable(Shell(), z, outer, dirs, config, scale_m=0.2).all()
     assert not approachable(Shell(), z, inner, -dirs, config, scale_m=0.2).any()
+
+
+class Bead(torch.nn.Module):
+    """A ball of radius 0.03 (6 mm at 0.2 m): too curved to hold a 6 mm patch."""
+
+    class config:  # noqa: N801
+        latent_size = 1
+
+    def forward(self, xyz: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        return xyz.norm(dim=1) - 0.03
+
+
+def test_held_up_is_tested_per_candidate_where_asked() -> None:
+    """On a bead the sensor comes in freely but the patch is not held up (the surface falls away
+    more than 1 mm within the patch), so only the approach may admit it: a per-candidate mask
+    (ActiveTouchConfig.top_normal_z, candidates pressed from above) exempts those it names."""
+    from touchsdf_recon.active_touch import approachable
+
+    config, z = ActiveTouchConfig(), torch.zeros(1)
+    top = np.array([[0.0, 0.03, 0.0], [0.0, 0.03, 0.0]])
+    up = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    assert not approachable(Bead(), z, top, up, config, scale_m=0.2).any(), \
+        "a 6 mm bead should not hold up a 6 mm patch"
+    assert approachable(Bead(), z, top, up, config, scale_m=0.2, held_up=False).all()
+    mask = approachable(Bead(), z, top, up, config, scale_m=0.2, held_up=np.array([True, False]))
+    assert mask.tolist() == [False, True], mask
+    for bad in (0.0, 1.5, -0.5):
+        with pytest.raises(ValueError, match="top_normal_z"):
+            ActiveTouchConfig(top_normal_z=bad)
 
 
 def test_the_committee_is_the_other_fits_that_still_explain_the_touches() -> None:

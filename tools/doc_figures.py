@@ -309,6 +309,9 @@ FIGURES: tuple[Figure, ...] = (
                (5, 10, 20)),
     _curve_row("active_active_real_test_no_random", "| real test (10), active, no random touch",
                (5, 10, 20)),
+    # results.md, active touch with the tops pressed from above exempt (session 31)
+    _curve_row("active_top_jars_shipped", "| jars, shipped", (5, 10, 20)),
+    _curve_row("active_top_jars_top", "| jars, tops exempt", (5, 10, 20)),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

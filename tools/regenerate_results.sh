@@ -284,6 +284,18 @@ SURFACE_VARIANCE="--recon-config src/touchsdf_recon/config/ablations/recon_activ
   $SMALL_POOL_TOUCH"
 active_runs surface_variance 0 "1 5 10" "$SURFACE_VARIANCE"
 active_runs surface_variance 1 "1 5 10 20" "$SURFACE_VARIANCE"
+# Candidates pressed from above exempt from the held-up test (active_touch.top_normal_z; not
+# shipped), on four jars beside the shipped rule run the same way (session 31: one worker)
+TOP_JARS="--instances none --objects jar:1000 jar:1001 jar:1005 jar:1006 --seeds 0 --strategy active \
+  --touches 1 5 10 20 --fit-every-touch --workers 1"
+# shellcheck disable=SC2086
+timed active_top_jars_shipped evaluate $TOP_JARS --output runs/active/top_jars_shipped
+keep runs/active/top_jars_shipped/results.csv docs/results/active_top_jars_shipped.csv
+# shellcheck disable=SC2086
+timed active_top_jars evaluate $TOP_JARS \
+  --recon-config src/touchsdf_recon/config/ablations/recon_active_top.yaml \
+  --output runs/active/top_jars
+keep runs/active/top_jars/results.csv docs/results/active_top_jars_top.csv
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes

@@ -129,6 +129,9 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
                            # apart see more of the shape; results.md, "Active touch")
   min_height_m: 0.02       # above the table (lower side touches put the sensor into it)
   min_normal_z: -0.2       # outward normal's world z at least this (no touch from below)
+  top_normal_z: null       # normal's world z at least this: pressed from above, not held-up
+                           # tested (a lid the fit lowers or rounds is found all the same; null:
+                           # every candidate is tested)
   free_space_candidates: 0 # also this many candidates in free space where the surface may be
   free_space_z: 2.0        # (its SDF within 2 posterior stds of zero: a handle not found yet);
                            # the press aims there and goes on to the predicted surface (0: off)

@@ -75,6 +75,12 @@ class ActiveTouchConfig:
     min_height_m: float = 0.02  # above the table (metres): the sensor radius, lower side
     # touches would put the sensor into the table
     min_normal_z: float = -0.2  # outward normal's world z at least this (no touch from below)
+    # candidates whose outward normal's world z is at least this are pressed from above and need
+    # not be held up by the predicted shape (approachable): the guided approach starts 4 cm out
+    # and stops at the first contact, so it finds a lid the fit has lowered or rounded, which the
+    # held-up test refuses (results.md, "Active touch", session 31). None: every candidate is
+    # tested (as shipped)
+    top_normal_z: float | None = None
     # Candidates in free space as well (free_space_proposals): points outside the predicted
     # shape where the surface may be all the same (its SDF within free_space_z posterior stds
     # of zero: a handle the fit has not found), this many per decision beside the surface ones
@@ -118,6 +124,9 @@ class ActiveTouchConfig:
             raise ValueError("active_touch.prior_shrinkage must be in [0, 1]")
         if not -1 <= self.min_normal_z <= 1:
             raise ValueError("active_touch.min_normal_z must be in [-1, 1]")
+        if self.top_normal_z is not None and not 0 < self.top_normal_z <= 1:
+            raise ValueError("active_touch.top_normal_z must be in (0, 1] or null, got "
+                             f"{self.top_normal_z}")
         if self.free_space_candidates < 0 or not self.free_space_z > 0:
             raise ValueError("active_touch.free_space_candidates must be >= 0 and "
                              "free_space_z > 0")
@@ -399,7 +408,7 @@ def spread_out(points: np.ndarray, count: int, spacing: float) -> np.ndarray:
 def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndarray,
                  normals: np.ndarray, config: ActiveTouchConfig, scale_m: float,
                  clamp: float = 0.1, sensor: TacTipGeometry | None = None,
-                 held_up: bool = True) -> np.ndarray:
+                 held_up: bool | np.ndarray = True) -> np.ndarray:
     """Mask of candidates the sensor can press along their normal on the predicted shape: its
     centre, from contact (the skin radius out) to the body length behind (``sensor``: the
     shared TacTip geometry by default), stays
@@ -408,7 +417,8 @@ def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndar
     1 mm under its disc are inside; on a rim they are not, and the contact grazes). ``clamp``:
     the decoder's SDF clamp (the fit recipe's), beyond which its SDF says only "far".
     ``held_up`` False: free-space candidates (free_space_proposals), where the predicted shape
-    has no surface to hold the patch by definition; only the approach is checked."""
+    has no surface to hold the patch by definition; only the approach is checked (a mask: per
+    candidate, e.g. those pressed from above, ActiveTouchConfig.top_normal_z)."""
     if not len(points):
         return np.zeros(0, bool)
     sensor = sensor or TacTipGeometry.from_yaml()
@@ -424,7 +434,7 @@ def approachable(decoder: torch.nn.Module, latent: torch.Tensor, points: np.ndar
     below = sdf[axis.shape[0] * axis.shape[1]:].reshape(under.shape[:2])
     beyond = np.abs(axis).max(axis=2) > 1.0  # outside the box nothing is predicted
     clear = (on_axis >= config.approach_clearance * min(radius, clamp)) | beyond
-    return clear.all(axis=1) & ((below < 0).all(axis=1) if held_up else True)
+    return clear.all(axis=1) & ((below < 0).all(axis=1) | ~np.asarray(held_up, bool))
 
 
 def far_from(points: np.ndarray, touched: np.ndarray, distance: float) -> np.ndarray:

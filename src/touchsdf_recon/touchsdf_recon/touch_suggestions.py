@@ -106,8 +106,11 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         pool["placeable"] += len(keep)
         if len(keep) > 2 * wanted:
             keep = np.sort(rng.choice(keep, 2 * wanted, replace=False))
+        tested = held_up
+        if held_up and cfg.top_normal_z is not None:  # pressed from above: found wherever it is
+            tested = (normals[keep] @ pose[:3, :3].T)[:, 2] < cfg.top_normal_z
         keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
-                                 scale, recon.fit_config.clamp, recon.sensor, held_up)]
+                                 scale, recon.fit_config.clamp, recon.sensor, tested)]
         pool["pressable"] += len(keep)
         if len(keep) > wanted:
             keep = np.sort(rng.choice(keep, wanted, replace=False))
