@@ -538,6 +538,8 @@ def test_held_up_is_tested_per_candidate_where_asked() -> None:
     for bad in (0.0, 1.5, -0.5):
         with pytest.raises(ValueError, match="top_normal_z"):
             ActiveTouchConfig(top_normal_z=bad)
+    with pytest.raises(ValueError, match="top_radius_m"):
+        ActiveTouchConfig(top_normal_z=0.9, top_radius_m=0.0)
 
 
 def test_the_committee_is_the_other_fits_that_still_explain_the_touches() -> None:

@@ -312,6 +312,11 @@ FIGURES: tuple[Figure, ...] = (
     # results.md, active touch with the tops pressed from above exempt (session 31)
     _curve_row("active_top_jars_shipped", "| jars, shipped", (5, 10, 20)),
     _curve_row("active_top_jars_top", "| jars, tops exempt", (5, 10, 20)),
+    _curve_row("active_top_jars_top_centre", "| jars, tops within 1 cm of the axis exempt",
+               (5, 10, 20)),
+    _curve_row("active_top_mugs_shipped", "| mugs (2), shipped", (5, 10, 20)),
+    _curve_row("active_top_mugs_top_centre", "| mugs (2), tops within 1 cm of the axis exempt",
+               (5, 10, 20)),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

@@ -285,17 +285,26 @@ SURFACE_VARIANCE="--recon-config src/touchsdf_recon/config/ablations/recon_activ
 active_runs surface_variance 0 "1 5 10" "$SURFACE_VARIANCE"
 active_runs surface_variance 1 "1 5 10 20" "$SURFACE_VARIANCE"
 # Candidates pressed from above exempt from the held-up test (active_touch.top_normal_z; not
-# shipped), on four jars beside the shipped rule run the same way (session 31: one worker)
-TOP_JARS="--instances none --objects jar:1000 jar:1001 jar:1005 jar:1006 --seeds 0 --strategy active \
-  --touches 1 5 10 20 --fit-every-touch --workers 1"
-# shellcheck disable=SC2086
-timed active_top_jars_shipped evaluate $TOP_JARS --output runs/active/top_jars_shipped
-keep runs/active/top_jars_shipped/results.csv docs/results/active_top_jars_shipped.csv
-# shellcheck disable=SC2086
-timed active_top_jars evaluate $TOP_JARS \
-  --recon-config src/touchsdf_recon/config/ablations/recon_active_top.yaml \
-  --output runs/active/top_jars
-keep runs/active/top_jars/results.csv docs/results/active_top_jars_top.csv
+# shipped), on four jars beside the shipped rule run the same way, then only those within 1 cm
+# of the placement's vertical axis (top_radius_m), on the jars and on two mugs (session 31: one
+# worker). top_step STEP DIR CSV "EVALUATE OPTIONS": runs/active/DIR -> docs/results/CSV.csv
+top_step() {
+  # shellcheck disable=SC2086
+  timed "$1" evaluate $4 --output "runs/active/$2"
+  keep "runs/active/$2/results.csv" "docs/results/$3.csv"
+}
+TOP=src/touchsdf_recon/config/ablations/recon_active_top
+TOP_OPTIONS="--instances none --seeds 0 --strategy active --touches 1 5 10 20 --fit-every-touch \
+  --workers 1 --objects"
+TOP_JARS="$TOP_OPTIONS jar:1000 jar:1001 jar:1005 jar:1006"
+TOP_MUGS="$TOP_OPTIONS mug:1000 mug:1001"
+top_step active_top_jars_shipped top_jars_shipped active_top_jars_shipped "$TOP_JARS"
+top_step active_top_jars top_jars active_top_jars_top "$TOP_JARS --recon-config $TOP.yaml"
+top_step active_top_jars_centre top_jars_centre active_top_jars_top_centre \
+  "$TOP_JARS --recon-config ${TOP}_centre.yaml"
+top_step active_top_mugs_shipped top_mugs_shipped active_top_mugs_shipped "$TOP_MUGS"
+top_step active_top_mugs_centre top_mugs_centre active_top_mugs_top_centre \
+  "$TOP_MUGS --recon-config ${TOP}_centre.yaml"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes

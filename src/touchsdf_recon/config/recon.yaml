@@ -132,6 +132,7 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
   top_normal_z: null       # normal's world z at least this: pressed from above, not held-up
                            # tested (a lid the fit lowers or rounds is found all the same; null:
                            # every candidate is tested)
+  top_radius_m: null       # ... only this close to the placement's vertical axis (null: anywhere)
   free_space_candidates: 0 # also this many candidates in free space where the surface may be
   free_space_z: 2.0        # (its SDF within 2 posterior stds of zero: a handle not found yet);
                            # the press aims there and goes on to the predicted surface (0: off)

@@ -81,6 +81,9 @@ class ActiveTouchConfig:
     # held-up test refuses (results.md, "Active touch", session 31). None: every candidate is
     # tested (as shipped)
     top_normal_z: float | None = None
+    # ... and only within this horizontal distance (metres) of the placement's vertical axis
+    # (None: anywhere on the top): a lid lies about the axis, a wide fitted top may overhang it
+    top_radius_m: float | None = None
     # Candidates in free space as well (free_space_proposals): points outside the predicted
     # shape where the surface may be all the same (its SDF within free_space_z posterior stds
     # of zero: a handle the fit has not found), this many per decision beside the surface ones
@@ -127,6 +130,9 @@ class ActiveTouchConfig:
         if self.top_normal_z is not None and not 0 < self.top_normal_z <= 1:
             raise ValueError("active_touch.top_normal_z must be in (0, 1] or null, got "
                              f"{self.top_normal_z}")
+        if self.top_radius_m is not None and not self.top_radius_m > 0:
+            raise ValueError(f"active_touch.top_radius_m must be > 0 or null, got "
+                             f"{self.top_radius_m}")
         if self.free_space_candidates < 0 or not self.free_space_z > 0:
             raise ValueError("active_touch.free_space_candidates must be >= 0 and "
                              "free_space_z > 0")

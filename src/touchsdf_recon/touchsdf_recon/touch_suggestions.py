@@ -108,7 +108,10 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
             keep = np.sort(rng.choice(keep, 2 * wanted, replace=False))
         tested = held_up
         if held_up and cfg.top_normal_z is not None:  # pressed from above: found wherever it is
-            tested = (normals[keep] @ pose[:3, :3].T)[:, 2] < cfg.top_normal_z
+            top = (normals[keep] @ pose[:3, :3].T)[:, 2] >= cfg.top_normal_z
+            if cfg.top_radius_m is not None:  # ... if it lies about the placement's axis
+                top &= np.linalg.norm(points_w[keep, :2] - pose[:2, 3], axis=1) <= cfg.top_radius_m
+            tested = ~top
         keep = keep[approachable(recon.decoder, recon.latent, points[keep], normals[keep], cfg,
                                  scale, recon.fit_config.clamp, recon.sensor, tested)]
         pool["pressable"] += len(keep)
