@@ -322,10 +322,10 @@ def bench_decision(args, touches, repeats: int = 5) -> None:
     shipped = recon.config.active_touch
     # the shipped pool for every objective, and the small pool shipped before session 31 (the
     # decoder's whole box, 16 suggestions: ablations/recon_active_small_pool.yaml) beside it
-    cases = [(objective, shipped, count) for objective in OBJECTIVE_UNITS]
-    cases.append(("information, small pool", replace(shipped, proposal_half_width=1.0), 16))
-    for name, active_touch, wanted in cases:
-        objective = name.split(",")[0]
+    cases = [(objective, objective, shipped, count) for objective in OBJECTIVE_UNITS]
+    cases.append(("information, small pool", "information",
+                  replace(shipped, proposal_half_width=1.0), 16))
+    for name, objective, active_touch, wanted in cases:
         recon.config = replace(recon.config, active_touch=replace(active_touch,
                                                                   objective=objective))
         recon.suggest_touches(wanted)  # warm-up (the prior precision is computed once per model)

@@ -99,8 +99,9 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         """Up to ``wanted`` of the candidates: above the table, not from below, away from the
         touches, and a press fits the predicted shape."""
         points_w = transform_vertices(points, pose, scale)
+        normal_z = (normals @ pose[:3, :3].T)[:, 2]  # the outward normals' world z
         keep = ((points_w[:, 2] - recon.config.support.table_z_m >= cfg.min_height_m)
-                & ((normals @ pose[:3, :3].T)[:, 2] >= cfg.min_normal_z))
+                & (normal_z >= cfg.min_normal_z))
         keep = np.flatnonzero(keep & far_from(points_w, touched_w, cfg.min_separation_m))
         pool["proposed"] += len(points)
         pool["placeable"] += len(keep)
@@ -108,7 +109,7 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
             keep = np.sort(rng.choice(keep, 2 * wanted, replace=False))
         tested = held_up
         if held_up and cfg.top_normal_z is not None:  # pressed from above: found wherever it is
-            top = (normals[keep] @ pose[:3, :3].T)[:, 2] >= cfg.top_normal_z
+            top = normal_z[keep] >= cfg.top_normal_z
             if cfg.top_radius_m is not None:  # ... if it lies about the placement's axis
                 top &= np.linalg.norm(points_w[keep, :2] - pose[:2, 3], axis=1) <= cfg.top_radius_m
             tested = ~top
