@@ -311,7 +311,8 @@ def test_config_refuses_nonsense() -> None:
                 {"committee_weight": -1.0}, {"committee_loss_ratio": 0.5},
                 {"committee_points": 0}, {"objective": "entropy"}, {"variance_points": 0},
                 {"proposal_half_width": 0.0}, {"proposal_half_width": 1.5},
-                {"objective": "surface_variance", "committee_weight": 1.0}):
+                {"objective": "surface_variance", "committee_weight": 1.0},
+                {"table_clearance_m": float("nan")}):
         with pytest.raises(ValueError):
             ActiveTouchConfig(**bad)
 
@@ -467,6 +468,15 @@ def test_suggestions_respect_the_table_and_the_touched_patches(mug_session) -> N
     assert pool["offered"] == len(suggestion.points), pool
     counts = list(pool.values())
     assert all(a >= b for a, b in zip(counts, counts[1:], strict=False)) and counts[0] > 0, pool
+    # judged by the sensor's geometry instead (table_clearance_m): the sensor pressing each
+    # suggestion along its normal stays clear of the table, and low points pressed from above
+    # (a cup's floor) are no longer refused by their height alone
+    recon.config = dataclasses.replace(recon.config, active_touch=dataclasses.replace(
+        cfg, min_height_m=0.0, table_clearance_m=0.001))
+    by_sensor = recon.suggest_touches(64)
+    lowest = recon.sensor.lowest_z_at_contact(by_sensor.points, by_sensor.normals)
+    assert (lowest >= 0.001 - 1e-9).all(), f"the sensor would enter the table: {lowest.min()}"
+    assert by_sensor.pool["placeable"] > 0, by_sensor.pool
 
 
 def test_every_nth_active_touch_can_be_random(mug_session) -> None:

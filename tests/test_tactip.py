@@ -256,3 +256,44 @@ def test_smaller_image_size_keeps_the_contract(plate):
     P = PenetrationRenderer(small, box.vertices, box.faces).render(pressed_pose(0.002))
     assert P.shape == (64, 64)
     np.testing.assert_allclose(P[31:33, 31:33], 0.002, atol=1e-5)
+
+
+def _sensor_surface_points(g: TacTipGeometry, origin: np.ndarray, axis: np.ndarray,
+                           count: int = 20000) -> np.ndarray:
+    """Dense samples of the skin dome and the body cylinder's surface (world frame)."""
+    rng = np.random.default_rng(0)
+    z = axis / np.linalg.norm(axis)
+    x = np.cross(z, [0.3, 0.5, 0.8])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    d = rng.normal(size=(count, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d[:, 2] = np.abs(d[:, 2])  # the dome bulges along +z
+    phi = rng.uniform(0, 2 * np.pi, count)
+    t = rng.uniform(0, 1, count)
+    rim = np.stack([g.body_radius_m * np.cos(phi), g.body_radius_m * np.sin(phi),
+                    -g.body_length_m * t], axis=1)
+    local = np.concatenate([g.skin_radius_m * d, rim])
+    return origin + local @ np.stack([x, y, z])
+
+
+@pytest.mark.parametrize("axis", [(0, 0, -1), (1, 0, 0), (0.6, 0, -0.8), (0.6, 0, 0.8),
+                                  (0, -0.2, 0.98), (0, 0, 1)])
+def test_lowest_z_is_the_lowest_point_of_skin_and_body(axis):
+    g = TacTipGeometry()
+    origin = np.array([0.4, 0.1, 0.3])
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    sampled = _sensor_surface_points(g, origin, axis)[:, 2].min()
+    lowest = float(g.lowest_z(origin, axis))
+    assert lowest <= sampled + 1e-9, f"lowest_z {lowest} above a point of the sensor {sampled}"
+    assert sampled - lowest < 1e-3, f"lowest_z {lowest} far below the sensor's lowest {sampled}"
+
+
+def test_lowest_z_at_contact_tells_a_floor_from_a_low_side():
+    """A cup's floor 12 mm up, pressed from above, leaves the sensor clear of the table; a
+    side wall at the same height puts the skin 8 mm into it (the skin radius is 20 mm)."""
+    g = TacTipGeometry()
+    points = np.array([[0.4, 0.0, 0.012], [0.4, 0.0, 0.012]])
+    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(g.lowest_z_at_contact(points, normals),
+                               [0.012, 0.012 - g.skin_radius_m], atol=1e-12)

@@ -317,6 +317,13 @@ FIGURES: tuple[Figure, ...] = (
     _curve_row("active_top_mugs_shipped", "| mugs (2), shipped", (5, 10, 20)),
     _curve_row("active_top_mugs_top_centre", "| mugs (2), tops within 1 cm of the axis exempt",
                (5, 10, 20)),
+    # results.md, active touch with the table judged by the sensor's geometry (session 32)
+    _curve_row("active_sensor_height_shipped",
+               "| mugs, jars, bowls, shipped (min_height_m 0.02)", (5, 10)),
+    _curve_row("active_sensor_height", "| mugs, jars, bowls, sensor's clearance 1 mm", (5, 10)),
+    _curve_row("active_sensor_height_real_shipped",
+               "| real cavities, shipped (min_height_m 0.02)", (5, 10)),
+    _curve_row("active_sensor_height_real", "| real cavities, sensor's clearance 1 mm", (5, 10)),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

@@ -305,6 +305,26 @@ top_step active_top_jars_centre top_jars_centre active_top_jars_top_centre \
 top_step active_top_mugs_shipped top_mugs_shipped active_top_mugs_shipped "$TOP_MUGS"
 top_step active_top_mugs_centre top_mugs_centre active_top_mugs_top_centre \
   "$TOP_MUGS --recon-config ${TOP}_centre.yaml"
+# The table judged by the sensor's geometry instead of the candidate's height
+# (ablations/recon_active_sensor_height.yaml: min_height_m 0, table_clearance_m 0.001; not
+# shipped): the cups' floors pressed from above. Mugs, jars and bowls of instances 1000-1001 and
+# 1005-1008 (bowls 1000-1001), seed 0 to 10 touches, beside the shipped rule run the same way
+# (session 32: one worker each, the two side by side).
+SENSOR_HEIGHT_OBJECTS="--instances none --seeds 0 --strategy active --touches 1 5 10 \
+  --fit-every-touch --workers 1 --objects mug:1000 mug:1001 mug:1005 mug:1006 mug:1007 mug:1008 \
+  jar:1000 jar:1001 jar:1005 jar:1006 jar:1007 jar:1008 bowl:1000 bowl:1001"
+top_step active_sensor_height_shipped sensor_height_shipped active_sensor_height_shipped \
+  "$SENSOR_HEIGHT_OBJECTS"
+top_step active_sensor_height sensor_height active_sensor_height "$SENSOR_HEIGHT_OBJECTS \
+  --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
+# ... and the real test meshes with a floor low in a cavity (the two mugs, the bowl, two cups)
+SENSOR_HEIGHT_REAL="--instances none --seeds 0 --strategy active --touches 1 5 10 \
+  --fit-every-touch --workers 1 --objects ycb:025_mug pybullet:mug ycb:024_bowl ycb:065-d_cups \
+  ycb:065-h_cups"
+top_step active_sensor_height_real_shipped sensor_height_real_shipped \
+  active_sensor_height_real_shipped "$SENSOR_HEIGHT_REAL"
+top_step active_sensor_height_real sensor_height_real active_sensor_height_real \
+  "$SENSOR_HEIGHT_REAL --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes

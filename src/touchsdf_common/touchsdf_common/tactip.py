@@ -96,6 +96,27 @@ class TacTipGeometry:
         """(N, N) z_skin at every pixel centre (metres), cached."""
         return _grid(float(self.skin_radius_m), int(self.image_size_px))[3]
 
+    def lowest_z(self, origin: np.ndarray, axis: np.ndarray) -> np.ndarray:
+        """Lowest world z (metres) of the sensor's skin hemisphere and body cylinder with the
+        hemisphere centre at ``origin`` (..., 3) and sensor +z along the unit ``axis`` (..., 3):
+        what must clear the table. The skin dome bulges along +z, so its lowest point is the
+        tip's side when +z points down and the base circle's otherwise; the body runs from the
+        base plane ``body_length_m`` back along -z."""
+        o = np.asarray(origin, dtype=np.float64)
+        a = np.asarray(axis, dtype=np.float64)
+        side = np.sqrt(np.clip(1.0 - a[..., 2] ** 2, 0.0, None))
+        skin = np.where(a[..., 2] <= 0, o[..., 2] - self.skin_radius_m,
+                        o[..., 2] - self.skin_radius_m * side)
+        back_z = o[..., 2] - self.body_length_m * a[..., 2]
+        body = np.minimum(o[..., 2], back_z) - self.body_radius_m * side
+        return np.minimum(skin, body)
+
+    def lowest_z_at_contact(self, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """lowest_z of the sensor pressing the surface ``point`` (..., 3) along its outward unit
+        ``normal`` (..., 3), the skin tip on the point (sensor z = -n, contract above)."""
+        n = np.asarray(normal, dtype=np.float64)
+        return self.lowest_z(np.asarray(point, dtype=np.float64) + self.skin_radius_m * n, -n)
+
     # --- tactile image -----------------------------------------------------------------------
     def _check_map(self, penetration: np.ndarray) -> np.ndarray:
         P = np.asarray(penetration)

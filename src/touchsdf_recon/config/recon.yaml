@@ -127,7 +127,12 @@ active_touch:              # where to touch next (active_touch.py, docs/architec
                            # the fit's clamp), and points 1 mm under the patch disc are inside
   min_separation_m: 0.025  # from every touched point (1 cm before session 23: touches kept
                            # apart see more of the shape; results.md, "Active touch")
-  min_height_m: 0.02       # above the table (lower side touches put the sensor into it)
+  min_height_m: 0.02       # above the table (lower side touches put the sensor into it; a
+                           # cup's floor, 1-2 cm up, is refused with them)
+  table_clearance_m: null  # the sensor pressing the candidate along its normal (sensor_config's
+                           # skin and body) keeps its lowest point this far above the table (m;
+                           # the geometry min_height_m stands in for: a cup's floor is pressed
+                           # from above); null: not checked
   min_normal_z: -0.2       # outward normal's world z at least this (no touch from below)
   top_normal_z: null       # normal's world z at least this: pressed from above, not held-up
                            # tested (a lid the fit lowers or rounds is found all the same; null:

@@ -73,7 +73,13 @@ class ActiveTouchConfig:
     # "Active touch": F@1% and CD30k better on both object sets)
     min_separation_m: float = 0.025
     min_height_m: float = 0.02  # above the table (metres): the sensor radius, lower side
-    # touches would put the sensor into the table
+    # touches would put the sensor into the table (and a cup's floor, 1-2 cm up, is refused)
+    # The sensor pressing the candidate along its normal (sensor_config's skin and body, its tip
+    # on the point) keeps its lowest point this far above the table (metres; the simulator's
+    # touch.table_clearance_m): the geometry min_height_m stands in for, which lets a cup's
+    # floor or another low up-facing surface be pressed from above (results.md, "Active touch",
+    # session 32). None: not checked (as shipped)
+    table_clearance_m: float | None = None
     min_normal_z: float = -0.2  # outward normal's world z at least this (no touch from below)
     # candidates whose outward normal's world z is at least this are pressed from above and need
     # not be held up by the predicted shape (approachable): the guided approach starts 4 cm out
@@ -125,6 +131,9 @@ class ActiveTouchConfig:
                 raise ValueError(f"active_touch.{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.prior_shrinkage <= 1:
             raise ValueError("active_touch.prior_shrinkage must be in [0, 1]")
+        if self.table_clearance_m is not None and not np.isfinite(self.table_clearance_m):
+            raise ValueError("active_touch.table_clearance_m must be a finite number (metres) "
+                             f"or null, got {self.table_clearance_m}")
         if not -1 <= self.min_normal_z <= 1:
             raise ValueError("active_touch.min_normal_z must be in [-1, 1]")
         if self.top_normal_z is not None and not 0 < self.top_normal_z <= 1:

@@ -99,9 +99,13 @@ def suggest_touches(recon: Reconstructor, count: int = 8) -> TouchSuggestion:
         """Up to ``wanted`` of the candidates: above the table, not from below, away from the
         touches, and a press fits the predicted shape."""
         points_w = transform_vertices(points, pose, scale)
-        normal_z = (normals @ pose[:3, :3].T)[:, 2]  # the outward normals' world z
-        keep = ((points_w[:, 2] - recon.config.support.table_z_m >= cfg.min_height_m)
-                & (normal_z >= cfg.min_normal_z))
+        normals_w = normals @ pose[:3, :3].T
+        normal_z = normals_w[:, 2]  # the outward normals' world z
+        table_z = recon.config.support.table_z_m
+        keep = (points_w[:, 2] - table_z >= cfg.min_height_m) & (normal_z >= cfg.min_normal_z)
+        if cfg.table_clearance_m is not None:
+            keep &= (recon.sensor.lowest_z_at_contact(points_w, normals_w) - table_z
+                     >= cfg.table_clearance_m)
         keep = np.flatnonzero(keep & far_from(points_w, touched_w, cfg.min_separation_m))
         pool["proposed"] += len(points)
         pool["placeable"] += len(keep)

@@ -194,14 +194,7 @@ class TouchSampler:
 
     def lowest_sensor_z(self, pose: np.ndarray) -> float:
         """Lowest world z of the sensor (skin hemisphere and body cylinder) at ``pose``."""
-        g = self.geometry
-        a = pose[:3, 2]
-        o = pose[:3, 3]
-        side = math.sqrt(max(0.0, 1.0 - a[2] * a[2]))
-        skin = o[2] - g.skin_radius_m if a[2] <= 0 else o[2] - g.skin_radius_m * side
-        back = o - g.body_length_m * a
-        body = min(o[2], back[2]) - g.body_radius_m * side
-        return min(skin, body)
+        return float(self.geometry.lowest_z(pose[:3, 3], pose[:3, 2]))
 
     def pose_for(self, point: np.ndarray, normal: np.ndarray, roll: float, tip_offset_m: float
                  ) -> np.ndarray:
