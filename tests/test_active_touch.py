@@ -468,9 +468,9 @@ def test_suggestions_respect_the_table_and_the_touched_patches(mug_session) -> N
     assert pool["offered"] == len(suggestion.points), pool
     counts = list(pool.values())
     assert all(a >= b for a, b in zip(counts, counts[1:], strict=False)) and counts[0] > 0, pool
-    # judged by the sensor's geometry instead (table_clearance_m): the sensor pressing each
-    # suggestion along its normal stays clear of the table, and low points pressed from above
-    # (a cup's floor) are no longer refused by their height alone
+    # judged by the sensor's geometry instead (table_clearance_m, the height test off): the
+    # sensor pressing each suggestion along its normal stays clear of the table (which points
+    # that lets through is tests/test_tactip.py's lowest_z_at_contact test)
     recon.config = dataclasses.replace(recon.config, active_touch=dataclasses.replace(
         cfg, min_height_m=0.0, table_clearance_m=0.001))
     by_sensor = recon.suggest_touches(64)
