@@ -109,3 +109,17 @@ def test_a_quoted_text_that_is_gone_is_reported_not_skipped(docs_copy: Path) -> 
     readme.write_text(text[:match.start()] + "(reworded)" + text[match.end():])
     messages = [f.message for f in doc_figures.check(docs_copy)]
     assert any("not found" in m and figure.text in m for m in messages), messages
+
+
+def test_a_split_reads_only_its_own_rows_of_a_mixed_table() -> None:
+    stem = "active_sensor_height_cavities_seed1"  # procedural and real rows in one CSV
+    rows = [r for r in doc_figures.csv_rows(stem) if int(r["touches"]) == 10]
+    by_split = {s: [float(r["fscore_1pct"]) for r in rows if r["split"] == s]
+                for s in ("unseen", "real-test")}
+    assert all(by_split.values()), f"{stem}.csv should hold both splits: {sorted(by_split)}"
+    for split, values in by_split.items():
+        got = doc_figures.Csv(stem, "fscore_1pct", 10, split=split).value()
+        assert got == pytest.approx(sum(values) / len(values)), f"{split}: {got} is not its rows' mean"
+    whole = doc_figures.Csv(stem, "fscore_1pct", 10).value()
+    assert whole == pytest.approx(sum(sum(v) for v in by_split.values()) / len(rows)), (
+        "without a split every row counts")

@@ -104,17 +104,20 @@ class Csv:
     column: str
     touches: int | None = 20
     stat: str = "mean"
+    split: str | None = None  # only the rows of this split (unseen, real-test); None: all
 
     def value(self) -> float:
         rows = [r for r in csv_rows(self.stem)
-                if self.touches is None or int(r["touches"]) == self.touches]
+                if (self.touches is None or int(r["touches"]) == self.touches)
+                and (self.split is None or r["split"] == self.split)]
         if rows and self.column not in rows[0]:
             raise SourceError(f"docs/results/{self.stem}.csv has no column {self.column}")
         return _stat(self.stat, [r[self.column] for r in rows], self.describe())
 
     def describe(self) -> str:
         at = "" if self.touches is None else f" at {self.touches} touches"
-        return f"docs/results/{self.stem}.csv: {self.stat} of {self.column}{at}"
+        of = "" if self.split is None else f" ({self.split} rows)"
+        return f"docs/results/{self.stem}.csv: {self.stat} of {self.column}{at}{of}"
 
 
 @dataclass(frozen=True)
@@ -269,11 +272,14 @@ def _next_row(stem: str, label: str) -> Figure:
                Csv(stem, "chamfer_distance_30k"))
 
 
-def _curve_row(stem: str, label: str, touches: tuple[int, ...] = (1, 5, 10, 20, 40)) -> Figure:
-    """A table row of mean F@1% / CD30k at each touch count (results.md's fit-start studies)."""
+def _curve_row(stem: str, label: str, touches: tuple[int, ...] = (1, 5, 10, 20, 40),
+               split: str | None = None) -> Figure:
+    """A table row of mean F@1% / CD30k at each touch count (results.md's fit-start studies),
+    over one split's rows where a CSV holds two."""
     return fig(RM, label + " |" + " {} / {} |" * len(touches),
-               *(src for t in touches for src in (Csv(stem, "fscore_1pct", t),
-                                                   Csv(stem, "chamfer_distance_30k", t))))
+               *(src for t in touches for src in (Csv(stem, "fscore_1pct", t, split=split),
+                                                   Csv(stem, "chamfer_distance_30k", t,
+                                                       split=split))))
 
 
 FIGURES: tuple[Figure, ...] = (
@@ -324,6 +330,21 @@ FIGURES: tuple[Figure, ...] = (
     _curve_row("active_sensor_height_real_shipped",
                "| real cavities, shipped (min_height_m 0.02)", (5, 10)),
     _curve_row("active_sensor_height_real", "| real cavities, sensor's clearance 1 mm", (5, 10)),
+    # ... the rest of seed 0 and seed 1 of the cavities (session 33)
+    _curve_row("active_sensor_height_others_shipped",
+               "| 22 procedural, shipped (min_height_m 0.02)", (5, 10)),
+    _curve_row("active_sensor_height_others", "| 22 procedural, sensor's clearance 1 mm", (5, 10)),
+    _curve_row("active_sensor_height_real_others_shipped",
+               "| 5 real, shipped (min_height_m 0.02)", (5, 10)),
+    _curve_row("active_sensor_height_real_others", "| 5 real, sensor's clearance 1 mm", (5, 10)),
+    _curve_row("active_sensor_height_cavities_seed1_shipped",
+               "| seed 1, 6 procedural, shipped (min_height_m 0.02)", (5, 10), "unseen"),
+    _curve_row("active_sensor_height_cavities_seed1", "| seed 1, 6 procedural, sensor's clearance 1 mm",
+               (5, 10), "unseen"),
+    _curve_row("active_sensor_height_cavities_seed1_shipped",
+               "| seed 1, 5 real, shipped (min_height_m 0.02)", (5, 10), "real-test"),
+    _curve_row("active_sensor_height_cavities_seed1", "| seed 1, 5 real, sensor's clearance 1 mm",
+               (5, 10), "real-test"),
     # simulator.md: the tactile benchmark (CPU rates of bench_tactile.py's latest run)
     fig(SIM, "| penetration maps, our rasteriser | {} images/s |",
         Bench(TACTILE, r"our rasteriser\s+:.*?([\d.]+) CPU")),

@@ -325,6 +325,38 @@ top_step active_sensor_height_real_shipped sensor_height_real_shipped \
   active_sensor_height_real_shipped "$SENSOR_HEIGHT_REAL"
 top_step active_sensor_height_real sensor_height_real active_sensor_height_real \
   "$SENSOR_HEIGHT_REAL --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
+# ... and the rest of seed 0's active set (session 33), whose candidates the rule can change too
+# (any below 2 cm, or 2-2.4 cm up with a downward normal): the other 22 procedural objects of
+# 1000-1001 and 1005-1008 and the other 5 real test meshes
+SENSOR_HEIGHT_OTHERS="--instances none --seeds 0 --strategy active --touches 1 5 10 \
+  --fit-every-touch --workers 1 --objects bottle:1000 bottle:1001 camera:1000 camera:1001 \
+  guitar:1000 guitar:1001 bottle:1005 bottle:1006 bottle:1007 bottle:1008 camera:1005 camera:1006 \
+  camera:1007 camera:1008 guitar:1005 guitar:1006 guitar:1007 guitar:1008 bowl:1005 bowl:1006 \
+  bowl:1007 bowl:1008"
+SENSOR_HEIGHT_REAL_OTHERS="--instances none --seeds 0 --strategy active --touches 1 5 10 \
+  --fit-every-touch --workers 1 --objects genesis:camera objsim:waterbottle objsim:wineglass \
+  ycb:005_tomato_soup_can ycb:006_mustard_bottle"
+for set in others real_others; do
+  options=$([ $set = others ] && echo "$SENSOR_HEIGHT_OTHERS" || echo "$SENSOR_HEIGHT_REAL_OTHERS")
+  top_step "active_sensor_height_${set}_shipped" "sensor_height_${set}_shipped" \
+    "active_sensor_height_${set}_shipped" "$options"
+  top_step "active_sensor_height_$set" "sensor_height_$set" "active_sensor_height_$set" \
+    "$options --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
+done
+# ... and seeds 1 and 2 of the objects with a low floor (session 33): mugs, jars and bowls of
+# 1000-1001 and the five real cavities, both rules side by side (seed 2 had not been run to the
+# end when session 33 stopped: no rows of it are committed)
+for seed in 1 2; do
+  options="--instances none --seeds $seed --strategy active --touches 1 5 10 --fit-every-touch \
+    --workers 1 --objects mug:1000 mug:1001 jar:1000 jar:1001 bowl:1000 bowl:1001 ycb:025_mug \
+    pybullet:mug ycb:024_bowl ycb:065-d_cups ycb:065-h_cups"
+  top_step "active_sensor_height_cavities_seed${seed}_shipped" \
+    "sensor_height_cavities_seed${seed}_shipped" "active_sensor_height_cavities_seed${seed}_shipped" \
+    "$options"
+  top_step "active_sensor_height_cavities_seed$seed" "sensor_height_cavities_seed$seed" \
+    "active_sensor_height_cavities_seed$seed" \
+    "$options --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
+done
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes
