@@ -4,6 +4,7 @@ the mean code whenever the touch count has doubled, if that explains the touches
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -107,6 +108,16 @@ def test_code_defaults_equal_the_shipped_recon_yaml() -> None:
     differ = [f.name for f in dataclasses.fields(code)
               if getattr(code, f.name) != getattr(shipped, f.name)]
     assert not differ, f"ReconConfig defaults differ from config/recon.yaml in {differ}"
+
+
+def test_every_recon_ablation_file_loads() -> None:
+    """The regenerate script's --recon-config files (config/ablations/recon_*.yaml) load with
+    their keys known and values in range: a mistyped key fails here, not hours into a run."""
+    ablations = Path(__file__).resolve().parents[1] / "src/touchsdf_recon/config/ablations"
+    paths = sorted(ablations.glob("recon_*.yaml"))
+    assert paths, f"no recon ablation files under {ablations}"
+    for path in paths:
+        ReconConfig.from_yaml(path)  # raises ValueError naming the file and the key
 
 
 def test_a_partial_recon_yaml_is_the_shipped_settings_plus_its_change(tmp_path) -> None:

@@ -357,6 +357,14 @@ for seed in 1 2; do
     "active_sensor_height_cavities_seed$seed" \
     "$options --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
 done
+# ... and with the body's axis a whole radius from the predicted surface
+# (ablations/recon_active_sensor_height_clear1.yaml; session 33, seed 1 of the cavities, two
+# workers: beside the seed-1 rows of both rules above)
+top_step active_sensor_height_clear1_cavities_seed1 sensor_height_clear1_cavities_seed1 \
+  active_sensor_height_clear1_cavities_seed1 "--instances none --seeds 1 --strategy active \
+  --touches 1 5 10 --fit-every-touch --workers 2 --objects mug:1000 mug:1001 jar:1000 jar:1001 \
+  bowl:1000 bowl:1001 ycb:025_mug pybullet:mug ycb:024_bowl ycb:065-d_cups ycb:065-h_cups \
+  --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height_clear1.yaml"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
 # contact first (contact_segmentation), and once without it at 0.1 mm. tools/noise_table.py makes
