@@ -307,63 +307,50 @@ top_step active_top_mugs_centre top_mugs_centre active_top_mugs_top_centre \
   "$TOP_MUGS --recon-config ${TOP}_centre.yaml"
 # The table judged by the sensor's geometry instead of the candidate's height
 # (ablations/recon_active_sensor_height.yaml: min_height_m 0, table_clearance_m 0.001; not
-# shipped): the cups' floors pressed from above. Mugs, jars and bowls of instances 1000-1001 and
-# 1005-1008 (bowls 1000-1001), seed 0 to 10 touches, beside the shipped rule run the same way
-# (session 32: one worker each, the two side by side).
-SENSOR_HEIGHT_OBJECTS="--instances none --seeds 0 --strategy active --touches 1 5 10 \
-  --fit-every-touch --workers 1 --objects mug:1000 mug:1001 mug:1005 mug:1006 mug:1007 mug:1008 \
-  jar:1000 jar:1001 jar:1005 jar:1006 jar:1007 jar:1008 bowl:1000 bowl:1001"
-top_step active_sensor_height_shipped sensor_height_shipped active_sensor_height_shipped \
-  "$SENSOR_HEIGHT_OBJECTS"
-top_step active_sensor_height sensor_height active_sensor_height "$SENSOR_HEIGHT_OBJECTS \
-  --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
-# ... and the real test meshes with a floor low in a cavity (the two mugs, the bowl, two cups)
-SENSOR_HEIGHT_REAL="--instances none --seeds 0 --strategy active --touches 1 5 10 \
-  --fit-every-touch --workers 1 --objects ycb:025_mug pybullet:mug ycb:024_bowl ycb:065-d_cups \
-  ycb:065-h_cups"
-top_step active_sensor_height_real_shipped sensor_height_real_shipped \
-  active_sensor_height_real_shipped "$SENSOR_HEIGHT_REAL"
-top_step active_sensor_height_real sensor_height_real active_sensor_height_real \
-  "$SENSOR_HEIGHT_REAL --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
-# ... and the rest of seed 0's active set (session 33), whose candidates the rule can change too
-# (any below 2 cm, or 2-2.4 cm up with a downward normal): the other 22 procedural objects of
+# shipped): the cups' floors pressed from above, beside the shipped rule run the same way (one
+# worker each, the two side by side). sensor_height_pair NAME "EVALUATE OPTIONS": steps
+# active_sensor_height[_NAME]_shipped and active_sensor_height[_NAME], runs in
+# runs/active/sensor_height[_NAME][_shipped], rows of the same names.
+SENSOR_HEIGHT="--recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
+SENSOR_HEIGHT_RUNS="--instances none --strategy active --touches 1 5 10 --fit-every-touch"
+sensor_height_pair() {
+  local tag=${1:+_$1}
+  top_step "active_sensor_height${tag}_shipped" "sensor_height${tag}_shipped" \
+    "active_sensor_height${tag}_shipped" "$2"
+  top_step "active_sensor_height$tag" "sensor_height$tag" "active_sensor_height$tag" \
+    "$2 $SENSOR_HEIGHT"
+}
+# Session 32, seed 0: mugs, jars and bowls of instances 1000-1001 and 1005-1008 (bowls
+# 1000-1001), then the real test meshes with a floor low in a cavity (two mugs, a bowl, two cups)
+REAL_CAVITIES="ycb:025_mug pybullet:mug ycb:024_bowl ycb:065-d_cups ycb:065-h_cups"
+sensor_height_pair "" "$SENSOR_HEIGHT_RUNS --seeds 0 --workers 1 --objects mug:1000 mug:1001 \
+  mug:1005 mug:1006 mug:1007 mug:1008 jar:1000 jar:1001 jar:1005 jar:1006 jar:1007 jar:1008 \
+  bowl:1000 bowl:1001"
+sensor_height_pair real "$SENSOR_HEIGHT_RUNS --seeds 0 --workers 1 --objects $REAL_CAVITIES"
+# Session 33: the rest of seed 0's active set, whose candidates the rule can change too (any
+# below 2 cm, or 2-2.4 cm up with a downward normal): the other 22 procedural objects of
 # 1000-1001 and 1005-1008 and the other 5 real test meshes
-SENSOR_HEIGHT_OTHERS="--instances none --seeds 0 --strategy active --touches 1 5 10 \
-  --fit-every-touch --workers 1 --objects bottle:1000 bottle:1001 camera:1000 camera:1001 \
-  guitar:1000 guitar:1001 bottle:1005 bottle:1006 bottle:1007 bottle:1008 camera:1005 camera:1006 \
-  camera:1007 camera:1008 guitar:1005 guitar:1006 guitar:1007 guitar:1008 bowl:1005 bowl:1006 \
-  bowl:1007 bowl:1008"
-SENSOR_HEIGHT_REAL_OTHERS="--instances none --seeds 0 --strategy active --touches 1 5 10 \
-  --fit-every-touch --workers 1 --objects genesis:camera objsim:waterbottle objsim:wineglass \
-  ycb:005_tomato_soup_can ycb:006_mustard_bottle"
-for set in others real_others; do
-  options=$([ $set = others ] && echo "$SENSOR_HEIGHT_OTHERS" || echo "$SENSOR_HEIGHT_REAL_OTHERS")
-  top_step "active_sensor_height_${set}_shipped" "sensor_height_${set}_shipped" \
-    "active_sensor_height_${set}_shipped" "$options"
-  top_step "active_sensor_height_$set" "sensor_height_$set" "active_sensor_height_$set" \
-    "$options --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
-done
-# ... and seeds 1 and 2 of the objects with a low floor (session 33): mugs, jars and bowls of
-# 1000-1001 and the five real cavities, both rules side by side (seed 2 had not been run to the
-# end when session 33 stopped: no rows of it are committed)
+sensor_height_pair others "$SENSOR_HEIGHT_RUNS --seeds 0 --workers 1 --objects bottle:1000 \
+  bottle:1001 camera:1000 camera:1001 guitar:1000 guitar:1001 bottle:1005 bottle:1006 \
+  bottle:1007 bottle:1008 camera:1005 camera:1006 camera:1007 camera:1008 guitar:1005 guitar:1006 \
+  guitar:1007 guitar:1008 bowl:1005 bowl:1006 bowl:1007 bowl:1008"
+sensor_height_pair real_others "$SENSOR_HEIGHT_RUNS --seeds 0 --workers 1 --objects \
+  genesis:camera objsim:waterbottle objsim:wineglass ycb:005_tomato_soup_can \
+  ycb:006_mustard_bottle"
+# ... and seeds 1 and 2 of the objects with a low floor: mugs, jars and bowls of 1000-1001 and
+# the five real cavities (seed 2 had not been run to the end when session 33 stopped: no rows of
+# it are committed)
+CAVITIES="mug:1000 mug:1001 jar:1000 jar:1001 bowl:1000 bowl:1001 $REAL_CAVITIES"
 for seed in 1 2; do
-  options="--instances none --seeds $seed --strategy active --touches 1 5 10 --fit-every-touch \
-    --workers 1 --objects mug:1000 mug:1001 jar:1000 jar:1001 bowl:1000 bowl:1001 ycb:025_mug \
-    pybullet:mug ycb:024_bowl ycb:065-d_cups ycb:065-h_cups"
-  top_step "active_sensor_height_cavities_seed${seed}_shipped" \
-    "sensor_height_cavities_seed${seed}_shipped" "active_sensor_height_cavities_seed${seed}_shipped" \
-    "$options"
-  top_step "active_sensor_height_cavities_seed$seed" "sensor_height_cavities_seed$seed" \
-    "active_sensor_height_cavities_seed$seed" \
-    "$options --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height.yaml"
+  sensor_height_pair "cavities_seed$seed" \
+    "$SENSOR_HEIGHT_RUNS --seeds $seed --workers 1 --objects $CAVITIES"
 done
 # ... and with the body's axis a whole radius from the predicted surface
-# (ablations/recon_active_sensor_height_clear1.yaml; session 33, seed 1 of the cavities, two
-# workers: beside the seed-1 rows of both rules above)
+# (ablations/recon_active_sensor_height_clear1.yaml; seed 1 of the cavities, two workers: beside
+# the seed-1 rows of both rules above)
 top_step active_sensor_height_clear1_cavities_seed1 sensor_height_clear1_cavities_seed1 \
-  active_sensor_height_clear1_cavities_seed1 "--instances none --seeds 1 --strategy active \
-  --touches 1 5 10 --fit-every-touch --workers 2 --objects mug:1000 mug:1001 jar:1000 jar:1001 \
-  bowl:1000 bowl:1001 ycb:025_mug pybullet:mug ycb:024_bowl ycb:065-d_cups ycb:065-h_cups \
+  active_sensor_height_clear1_cavities_seed1 "$SENSOR_HEIGHT_RUNS --seeds 1 --workers 2 \
+  --objects $CAVITIES \
   --recon-config src/touchsdf_recon/config/ablations/recon_active_sensor_height_clear1.yaml"
 # Sensor noise (issue #15): per-pixel Gaussian noise on the simulated penetration maps, both
 # perception paths, 12 unseen procedural objects + mug:1003, 20 touches; perception segments the
